@@ -1,0 +1,42 @@
+# Quick start: `make demo` (install, build the demo talker's corpus, train, evaluate, serve the study)
+# and `make test` (install, then the whole test suite). `make test-quick` skips the slow tests.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+WORK ?= work
+FULL ?=
+PYTEST_ARGS ?=
+
+.PHONY: install system-deps demo test test-quick serve clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml constraints.txt
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
+	touch $(STAMP)
+
+# Browser tests need Debian's chromium; the PostgreSQL tests need a server binary. Installed when
+# missing and we may (root with apt-get); otherwise those tests skip with a reason.
+system-deps:
+	@if { ! command -v chromium >/dev/null || ! ls /usr/lib/postgresql/*/bin/postgres >/dev/null 2>&1; } \
+	    && [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium postgresql >/dev/null; \
+	fi
+
+demo: install
+	$(PY) -m synthesis demo --work $(WORK) $(if $(FULL),--full,)
+
+test: install system-deps
+	$(PY) -m pytest $(PYTEST_ARGS)
+
+test-quick: install
+	$(PY) -m pytest -m "not slow and not browser and not postgres" $(PYTEST_ARGS)
+
+serve: install
+	$(PY) -m synthesis serve
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,176 @@
+"""The one command line: ``python -m synthesis ...``.
+
+Each command's arguments are declared here, in one place; its work is done by a ``cmd_*(args) -> int``
+function in the module that owns the feature, imported only when that command runs (so ``--help`` and
+light commands stay fast and never import torch).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+
+def _handler(target: str):
+    def run(args: argparse.Namespace) -> int:
+        module, func = target.split(":")
+        return getattr(importlib.import_module(module), func)(args)
+
+    return run
+
+
+def _cmd(sub, name: str, target: str, help: str, description: str | None = None) -> argparse.ArgumentParser:
+    p = sub.add_parser(name, help=help, description=description or help,
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.set_defaults(func=_handler(target))
+    return p
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m synthesis",
+        description="Audio-to-visual speech conversion (SW-DNN, Taylor et al. 2016), its HMMI baseline, the "
+        "demo talker and the study bundles of the perceptual evaluation.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    # ---- corpus ------------------------------------------------------------------------------------
+    corpus = sub.add_parser("corpus", help="build the demo talker's corpus, or check a corpus folder")
+    csub = corpus.add_subparsers(dest="corpus_command", required=True, metavar="ACTION")
+    p = _cmd(csub, "build", "synthesis.demo_talker:cmd_build",
+             "synthesise a talking-face corpus with the demo talker (VocalTractLab + a rendered lower face)")
+    p.add_argument("out", metavar="OUT", help="corpus folder to write (created; resumed if it holds a build of the same parameters)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--sentences", type=int, default=None, metavar="N",
+                     help="the first N Harvard sentences, in list order (default: all 720)")
+    src.add_argument("--text-file", default=None, metavar="FILE", help="your own sentences, one per line")
+    p.add_argument("--seed", type=int, default=0, help="seed of prosody, pauses, noise floor and split")
+    p.add_argument("--workers", type=int, default=None, metavar="W", help="parallel processes (default: CPU count)")
+    p.add_argument("--force", action="store_true", help="rebuild an OUT that holds a corpus built with other parameters")
+
+    p = _cmd(csub, "check", "synthesis.corpus_check:cmd_check",
+             "list every problem of a corpus folder (file and reason); exit non-zero if there is one")
+    p.add_argument("corpus", metavar="DIR")
+
+    # ---- features and rendering ----------------------------------------------------------------------
+    p = _cmd(sub, "features", "synthesis.features:cmd_features",
+             "write mfcc.npy and visual.npy per utterance and the AAM (aam.npz) at the corpus root")
+    p.add_argument("corpus", metavar="CORPUS")
+    p.add_argument("--workers", type=int, default=None, metavar="W")
+    p.add_argument("--force", action="store_true", help="rebuild the AAM and every feature file")
+
+    p = _cmd(sub, "render", "synthesis.render:cmd_render",
+             "render AAM parameters (frames x dims, video rate) to an H.264 + AAC MP4 with the given audio")
+    p.add_argument("corpus", metavar="CORPUS", help="the corpus whose aam.npz renders the parameters")
+    p.add_argument("params", metavar="PARAMS.npy")
+    p.add_argument("--audio", required=True, metavar="AUDIO.wav")
+    p.add_argument("--out", required=True, metavar="CLIP.mp4")
+
+    # ---- models --------------------------------------------------------------------------------------
+    train = sub.add_parser("train", help="train a model on a corpus with features")
+    tsub = train.add_subparsers(dest="kind", required=True, metavar="KIND")
+    p = _cmd(tsub, "swdnn", "synthesis.swdnn_model:cmd_train",
+             "train the sliding-window DNN",
+             "Train the sliding-window DNN of Taylor et al. (2016). The paper gives no momentum or batch size: "
+             "the defaults here (Nesterov momentum 0.9, batch 128) are ours.")
+    p.add_argument("corpus", metavar="CORPUS")
+    p.add_argument("--out", required=True, metavar="MODEL.pt")
+    p.add_argument("--audio-window", type=int, default=32, help="MFCC frames per input window (32 = 340 ms)")
+    p.add_argument("--visual-window", type=int, default=3, help="video frames per output window, odd (3 = 100 ms at 30 fps)")
+    p.add_argument("--mfcc", type=int, default=25, help="MFCCs kept per frame (13 to 40)")
+    p.add_argument("--hidden", type=int, default=2000, help="units per hidden layer")
+    p.add_argument("--layers", type=int, default=3, help="hidden layers")
+    p.add_argument("--dropout", type=float, default=0.5, help="dropout on the hidden layers")
+    p.add_argument("--lr", type=float, default=1e-4, help="learning rate (SGD)")
+    p.add_argument("--momentum", type=float, default=0.9, help="Nesterov momentum (not given in the paper)")
+    p.add_argument("--batch-size", type=int, default=128, help="mini-batch size (not given in the paper)")
+    p.add_argument("--epochs", type=int, default=200, help="epochs; the best epoch on validation is kept")
+    p.add_argument("--patience", type=int, default=None, help="stop early after this many epochs without improvement")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default=None, help="torch device (default: cuda where present, else cpu)")
+
+    p = _cmd(tsub, "hmmi", "synthesis.hmmi:cmd_train",
+             "train the HMM-inversion baseline (joint audio-visual phone HMMs, Choi et al.)")
+    p.add_argument("corpus", metavar="CORPUS")
+    p.add_argument("--out", required=True, metavar="MODEL")
+    p.add_argument("--mfcc", type=int, default=25, help="MFCCs kept per frame (as the SW-DNN)")
+    p.add_argument("--deltas", action="store_true", help="append delta MFCCs (off by default, as in the paper's setup)")
+    p.add_argument("--states", type=int, default=3, help="emitting states per phone model")
+    p.add_argument("--mixtures", type=int, default=3, help="Gaussian mixtures per state")
+    p.add_argument("--iterations", type=int, default=10, help="Baum-Welch re-estimation iterations")
+    p.add_argument("--seed", type=int, default=0)
+
+    p = _cmd(sub, "predict", "synthesis.models:cmd_predict",
+             "predict AAM parameters at video rate from audio, with any kind of model file")
+    p.add_argument("model", metavar="MODEL")
+    p.add_argument("audio", metavar="AUDIO", nargs="+", help="audio file(s): any rate, mono or stereo")
+    p.add_argument("--out", required=True, metavar="PARAMS.npy",
+                   help="output file (one audio file) or folder (several: one AUDIO-STEM.npy each)")
+    p.add_argument("--oracle-labels", default=None, metavar="PHONES.lab",
+                   help="HMMI only: invert with the true phone sequence and boundaries instead of decoding")
+
+    # ---- experiments and benchmarks ------------------------------------------------------------------
+    exp = sub.add_parser("experiment", help="the paper's window grid, MFCC sweep and randomised search")
+    esub = exp.add_subparsers(dest="experiment", required=True, metavar="EXPERIMENT")
+    for name, help_ in [("windows", "Table 1: validation MSE over audio x visual windows"),
+                        ("mfcc", "Figure 1: validation MSE against the number of MFCCs"),
+                        ("search", "the paper's randomised hyper-parameter search")]:
+        p = _cmd(esub, name, f"synthesis.experiments:cmd_{name}", help_)
+        p.add_argument("corpus", metavar="CORPUS")
+        p.add_argument("--out", default=None, metavar="DIR", help="results folder (default: CORPUS/experiments/" + name + ")")
+        p.add_argument("--epochs", type=int, default=20, help="epochs per cell (the paper's selection budget)")
+        p.add_argument("--seed", type=int, default=0)
+        if name == "search":
+            p.add_argument("--trials", type=int, default=20)
+
+    bench = sub.add_parser("bench", help="speed benchmarks, as multiples of real time and of a matrix product")
+    bsub = bench.add_subparsers(dest="bench", required=True, metavar="WHAT")
+    p = _cmd(bsub, "features", "synthesis.features:cmd_bench", "MFCC, AAM encode, render-and-encode speed")
+    p.add_argument("corpus", metavar="CORPUS", nargs="?", default=None,
+                   help="a corpus with features (default: a small one built in a temporary folder)")
+    p = _cmd(bsub, "swdnn", "synthesis.swdnn_model:cmd_bench", "SW-DNN prediction (batched, streaming) and training speed")
+
+    # ---- evaluation and the study ------------------------------------------------------------------------
+    p = _cmd(sub, "evaluate", "synthesis.evaluate:cmd_evaluate",
+             "the paper's objective evaluation on the test split: Table 2, Figures 3 to 5, report.md")
+    p.add_argument("corpus", metavar="CORPUS")
+    p.add_argument("--model", action="append", required=True, metavar="NAME=MODEL")
+    p.add_argument("--framewise", default=None, metavar="MODEL", help="a frame-wise DNN (visual window 1) as a baseline")
+    p.add_argument("--out", required=True, metavar="DIR")
+
+    p = _cmd(sub, "bundle", "synthesis.bundle:cmd_bundle",
+             "render a study bundle (GT and one clip per model for N test sentences) for the platform")
+    p.add_argument("corpus", metavar="CORPUS")
+    p.add_argument("--model", action="append", required=True, metavar="NAME=MODEL",
+                   help="NAME= may be left out: the model's kind names the condition (SW-DNN, HMMI)")
+    p.add_argument("--sentences", type=int, default=20, metavar="N")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=None, metavar="W")
+    p.add_argument("--out", required=True, metavar="SET.zip")
+
+    p = _cmd(sub, "demo", "synthesis.demo:cmd_demo",
+             "the whole pipeline on the demo talker, then serve the study (what `make demo` runs)")
+    p.add_argument("--work", default="work", metavar="DIR")
+    p.add_argument("--full", action="store_true", help="all 720 Harvard sentences (default: a 150-sentence subset)")
+    p.add_argument("--no-serve", action="store_true", help="stop after importing the study")
+
+    p = _cmd(sub, "serve", "synthesis.demo:cmd_serve", "serve the study site with the production server (gunicorn)")
+    p.add_argument("--bind", default="127.0.0.1:8000")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("interrupted; run the same command again to resume", file=sys.stderr)
+        return 130
+    except ValueError as exc:
+        # Every bad-input error class of the project (CorpusError, MediaError, ParameterError, ...) is a
+        # ValueError whose message names the file or value and the reason.
+        if type(exc) is ValueError:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return 2

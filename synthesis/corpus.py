@@ -1,0 +1,133 @@
+"""The corpus on disk: reading it, and the HTK label files inside it.
+
+Layout (see README, "Corpus format")::
+
+    CORPUS/corpus.json          name, fps, audio_rate, landmark_names, split {train, val, test}, build
+    CORPUS/<utt>/audio.wav      the utterance's audio
+    CORPUS/<utt>/video.mp4      the talking face, H.264 + AAC
+    CORPUS/<utt>/landmarks.npy  (frames, points, 2) float32, pixels
+    CORPUS/<utt>/phones.lab     HTK labels: start end label, 100 ns units
+    CORPUS/<utt>/text.txt       the sentence
+    CORPUS/<utt>/articulators.npz   demo talker only: named tract trajectories at video rate
+    CORPUS/<utt>/mfcc.npy       features: (frames at 100 Hz, 40) cepstra c0..c39
+    CORPUS/<utt>/visual.npy     features: (video frames, dims) AAM parameters
+    CORPUS/aam.npz              features: the Active Appearance Model
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+SPLITS = ("train", "val", "test")
+HTK_UNITS_PER_S = 10_000_000  # HTK label times are in 100 ns units
+
+
+class CorpusError(ValueError):
+    """A corpus that breaks the format; the message names the file and the reason."""
+
+
+@dataclass(frozen=True)
+class Phone:
+    start: float  # seconds
+    end: float  # seconds
+    label: str
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.start
+
+
+def read_lab(path: str | os.PathLike) -> list[Phone]:
+    """Read an HTK label file (``start end label`` per line, times in 100 ns units)."""
+    phones = []
+    for lineno, line in enumerate(Path(path).read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        parts = line.split()
+        if len(parts) < 3:
+            raise CorpusError(f"{path}:{lineno}: expected 'start end label', got {line!r}")
+        try:
+            start, end = int(parts[0]), int(parts[1])
+        except ValueError:
+            raise CorpusError(f"{path}:{lineno}: times must be integers in 100 ns units, got {line!r}") from None
+        phones.append(Phone(start / HTK_UNITS_PER_S, end / HTK_UNITS_PER_S, parts[2]))
+    return phones
+
+
+def write_lab(path: str | os.PathLike, phones: list[Phone]) -> None:
+    lines = [f"{round(p.start * HTK_UNITS_PER_S)} {round(p.end * HTK_UNITS_PER_S)} {p.label}" for p in phones]
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+def speech_span(phones: list[Phone]) -> tuple[float, float]:
+    """(start, end) in seconds from the start of the first to the end of the last non-``sil`` phone."""
+    speech = [p for p in phones if p.label != "sil"]
+    if not speech:
+        raise CorpusError("no speech phones (everything is 'sil')")
+    return speech[0].start, speech[-1].end
+
+
+class Corpus:
+    """Read access to a corpus folder. Checking it is :func:`synthesis.corpus_check.check_corpus`."""
+
+    def __init__(self, root: str | os.PathLike):
+        self.root = Path(root)
+        meta_path = self.root / "corpus.json"
+        if not meta_path.is_file():
+            raise CorpusError(f"{meta_path}: missing (is {self.root} a corpus?)")
+        try:
+            self.meta = json.loads(meta_path.read_text())
+        except json.JSONDecodeError as exc:
+            raise CorpusError(f"{meta_path}: not valid JSON ({exc})") from exc
+
+    @property
+    def fps(self) -> int:
+        return int(self.meta["fps"])
+
+    @property
+    def audio_rate(self) -> int:
+        return int(self.meta["audio_rate"])
+
+    @property
+    def name(self) -> str:
+        return str(self.meta.get("name", self.root.name))
+
+    def ids(self, split: str | None = None) -> list[str]:
+        """Utterance ids of one split, or of all splits (train, val, test order) when ``split`` is None."""
+        s = self.meta["split"]
+        if split is None:
+            return [u for name in SPLITS for u in s.get(name, [])]
+        if split not in SPLITS:
+            raise CorpusError(f"split={split!r} must be one of {SPLITS}")
+        return list(s.get(split, []))
+
+    def path(self, utt: str, name: str) -> Path:
+        return self.root / utt / name
+
+    def phones(self, utt: str) -> list[Phone]:
+        return read_lab(self.path(utt, "phones.lab"))
+
+    def text(self, utt: str) -> str:
+        return self.path(utt, "text.txt").read_text().strip()
+
+    def audio(self, utt: str) -> tuple[np.ndarray, int]:
+        from .media import read_audio
+
+        return read_audio(self.path(utt, "audio.wav"))
+
+    def landmarks(self, utt: str) -> np.ndarray:
+        return np.load(self.path(utt, "landmarks.npy"))
+
+    def mfcc(self, utt: str) -> np.ndarray:
+        return np.load(self.path(utt, "mfcc.npy"))
+
+    def visual(self, utt: str) -> np.ndarray:
+        return np.load(self.path(utt, "visual.npy"))
+
+    @property
+    def aam_path(self) -> Path:
+        return self.root / "aam.npz"

@@ -1,0 +1,116 @@
+"""The one interface every model kind shares, and loading a model file of any kind.
+
+A model file is a ``torch.save`` of a dict of plain values, tensors and numpy-free containers, loadable
+with ``torch.load(weights_only=True)``; its ``"kind"`` key says which class reads it. Every model
+computes its own features from audio with the front-end settings it stores, so ``predict`` needs only
+the file and the audio.
+"""
+from __future__ import annotations
+
+import importlib
+import os
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+#: kind -> "module:Class"; a new model kind drops in here and everything downstream takes it.
+MODEL_KINDS = {
+    "swdnn": "synthesis.swdnn_model:SWDNNModel",
+    "hmmi": "synthesis.hmmi:HMMIModel",
+}
+#: The condition name a model's clips get in a study bundle unless the user names it.
+DISPLAY_NAMES = {"swdnn": "SW-DNN", "hmmi": "HMMI"}
+
+
+class ModelError(ValueError):
+    """A model file that cannot be used; the message names the file and the reason."""
+
+
+@runtime_checkable
+class Model(Protocol):
+    kind: str  # a key of MODEL_KINDS
+    fps: int  # video rate of the predictions, frames per second
+    aam_hash: str  # content hash of the aam.npz the model was trained for
+
+    def fit(self, corpus) -> "Model": ...
+
+    def predict(self, audio: np.ndarray, rate: int) -> np.ndarray:
+        """AAM parameters, (media.frame_count(len(audio) / rate, fps), dims), raw (not z-scored) units."""
+        ...
+
+    def save(self, path: str | os.PathLike) -> None: ...
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "Model": ...
+
+
+def model_class(kind: str):
+    if kind not in MODEL_KINDS:
+        raise ModelError(f"unknown model kind {kind!r}; known: {', '.join(MODEL_KINDS)}")
+    module, name = MODEL_KINDS[kind].split(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def read_model_file(path: str | os.PathLike) -> dict:
+    """The saved dict of a model file, checked for a known ``kind``."""
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"{path}: no such model file")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise ModelError(f"{path}: not a model file of this project ({exc})") from exc
+    if not isinstance(state, dict) or "kind" not in state:
+        raise ModelError(f"{path}: not a model file of this project (no 'kind')")
+    if state["kind"] not in MODEL_KINDS:
+        raise ModelError(f"{path}: unknown model kind {state['kind']!r}; known: {', '.join(MODEL_KINDS)}")
+    return state
+
+
+def load_model(path: str | os.PathLike) -> Model:
+    """Load a model file of any kind."""
+    kind = read_model_file(path)["kind"]
+    return model_class(kind).load(path)
+
+
+def display_name(model: Model) -> str:
+    return DISPLAY_NAMES.get(model.kind, model.kind)
+
+
+def parse_named_models(specs: list[str]) -> list[tuple[str | None, str]]:
+    """``["SW-DNN=a.pt", "b.pt"]`` -> ``[("SW-DNN", "a.pt"), (None, "b.pt")]``."""
+    out = []
+    for spec in specs:
+        name, sep, path = spec.partition("=")
+        out.append((name, path) if sep and name and not Path(spec).exists() else (None, spec))
+    return out
+
+
+def cmd_predict(args) -> int:
+    from tqdm import tqdm
+
+    from .corpus import read_lab
+    from .media import atomic_path, read_audio
+
+    model = load_model(args.model)
+    many = len(args.audio) > 1
+    out = Path(args.out)
+    if many:
+        out.mkdir(parents=True, exist_ok=True)
+    for audio_path in tqdm(args.audio, desc="predict", unit="file", disable=not many):
+        samples, rate = read_audio(audio_path)  # MediaError names the file: nothing is written
+        if args.oracle_labels is not None:
+            if model.kind != "hmmi":
+                raise ModelError(f"--oracle-labels needs an HMMI model, {args.model} is {model.kind}")
+            params = model.predict(samples, rate, phones=read_lab(args.oracle_labels))
+        else:
+            params = model.predict(samples, rate)
+        target = out / (Path(audio_path).stem + ".npy") if many else out
+        with atomic_path(target) as tmp:
+            np.save(tmp, np.asarray(params, dtype=np.float32))
+        if not many:
+            print(f"{target}: {params.shape[0]} frames x {params.shape[1]} AAM parameters at {model.fps} fps")
+    return 0
