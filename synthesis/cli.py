@@ -147,6 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=None, metavar="W")
     p.add_argument("--out", required=True, metavar="SET.zip")
+    p.add_argument("--force", action="store_true", help="replace an existing SET.zip")
 
     p = _cmd(sub, "demo", "synthesis.demo:cmd_demo",
              "the whole pipeline on the demo talker, then serve the study (what `make demo` runs)")

@@ -1,0 +1,525 @@
+"""The paper's objective evaluation on the held-out sentences (section 4): Table 2, Figures 3, 4 and 5.
+
+Everything is measured over the test split's speech frames (video frames from the start of the first
+to the end of the last non-``sil`` phone), in raw AAM parameter units, as in the paper ("error was
+computed in 47 dimensional visual feature space"). Models are read through the shared interface of
+:mod:`synthesis.models` only, so any model kind drops in.
+"""
+from __future__ import annotations
+
+import csv
+import html
+import itertools
+import json
+import shlex
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .corpus import Corpus, Phone, speech_span
+from .media import atomic_path
+
+#: The paper's Table 2 (KB-2k corpus), for comparison.
+PAPER_TABLE2 = {"SW-DNN": {"mse": 59.2, "cc": 0.83}, "HMMI": {"mse": 88.9, "cc": 0.74}}
+MEAN_BASELINE = "training mean"
+LONG_PHONE_S = 0.330  # Figure 5 labels the phones longer than this
+
+
+# ------------------------------------------------------------------------------------------ the arrays
+def speech_frames(phones: list[Phone], n_frames: int, fps: float) -> np.ndarray:
+    """Indices of the video frames k whose time k/fps lies in the speech span of ``phones``."""
+    start, end = speech_span(phones)
+    t = np.arange(n_frames) / fps
+    return np.flatnonzero((t >= start) & (t < end))
+
+
+def frame_phones(phones: list[Phone], n_frames: int, fps: float) -> list[int]:
+    """For each video frame, the index of the phone its time k/fps lies in (the last phone past the end)."""
+    ends = np.array([p.end for p in phones])
+    t = np.arange(n_frames) / fps
+    return np.minimum(np.searchsorted(ends, t, side="right"), len(phones) - 1).tolist()
+
+
+def sentence_mse(pred: np.ndarray, gt: np.ndarray) -> float:
+    """Mean over frames and dimensions of the squared error; ``pred``, ``gt``: (frames, dims)."""
+    return float(np.mean((pred - gt) ** 2))
+
+
+def sentence_correlation(pred: np.ndarray, gt: np.ndarray) -> float:
+    """Pearson correlation per dimension over the frames, averaged over dimensions (NaN if constant)."""
+    p = pred - pred.mean(axis=0)
+    g = gt - gt.mean(axis=0)
+    denom = np.sqrt((p**2).sum(axis=0) * (g**2).sum(axis=0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = (p * g).sum(axis=0) / denom
+    r = r[np.isfinite(r)]
+    return float(r.mean()) if len(r) else float("nan")
+
+
+def flat_correlation(pred: np.ndarray, gt: np.ndarray) -> float:
+    """Correlation of the flattened trajectories (frames x dims as one vector)."""
+    p, g = pred.ravel(), gt.ravel()
+    if np.std(p) == 0 or np.std(g) == 0:
+        return float("nan")
+    return float(np.corrcoef(p, g)[0, 1])
+
+
+def mean_se(values) -> tuple[float, float]:
+    """Mean and standard error (sample standard deviation / sqrt(n)) of finite values."""
+    v = np.asarray([x for x in values if np.isfinite(x)], dtype=np.float64)
+    if len(v) == 0:
+        return float("nan"), float("nan")
+    se = float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else float("nan")
+    return float(v.mean()), se
+
+
+def holm(pvalues: list[float]) -> list[float]:
+    """Holm-Bonferroni adjusted p-values, in the given order."""
+    m = len(pvalues)
+    order = np.argsort(pvalues)
+    adjusted = np.empty(m)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * pvalues[i]))
+        adjusted[i] = running
+    return adjusted.tolist()
+
+
+# ------------------------------------------------------------------------------------------ the data
+@dataclass
+class Sentence:
+    utt: str
+    phones: list[Phone]
+    gt: np.ndarray  # (frames, dims), raw AAM units
+    speech: np.ndarray  # speech frame indices
+    preds: dict[str, np.ndarray] = field(default_factory=dict)  # condition -> (frames, dims)
+
+
+def training_mean(corpus: Corpus) -> np.ndarray:
+    """Mean AAM vector over the training split's speech frames: the "always the mean" baseline."""
+    total, count = 0.0, 0
+    for utt in corpus.ids("train"):
+        v = corpus.visual(utt)
+        idx = speech_frames(corpus.phones(utt), len(v), corpus.fps)
+        total = total + v[idx].sum(axis=0)
+        count += len(idx)
+    return np.asarray(total / count, dtype=np.float64)
+
+
+def predict_test_split(corpus: Corpus, models: dict[str, object], cache: Path) -> list[Sentence]:
+    """Ground truth and every model's prediction for each test sentence; predictions cached as .npy."""
+    from tqdm import tqdm
+
+    sentences = []
+    ids = corpus.ids("test")
+    for utt in ids:
+        gt = corpus.visual(utt).astype(np.float64)
+        phones = corpus.phones(utt)
+        sentences.append(Sentence(utt, phones, gt, speech_frames(phones, len(gt), corpus.fps)))
+    for name, model in models.items():
+        folder = cache / _safe(name)
+        folder.mkdir(parents=True, exist_ok=True)
+        for s in tqdm(sentences, desc=f"predict {name}", unit="sentence"):
+            path = folder / f"{s.utt}.npy"
+            if not path.exists():
+                audio, rate = corpus.audio(s.utt)
+                pred = np.asarray(model.predict(audio, rate), dtype=np.float32)
+                if pred.shape != s.gt.shape:
+                    raise ValueError(f"{name} predicted {pred.shape} for {s.utt}, ground truth is {s.gt.shape}")
+                with atomic_path(path) as tmp:
+                    np.save(tmp, pred)
+            s.preds[name] = np.load(path).astype(np.float64)
+    return sentences
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+# ------------------------------------------------------------------------------------------ Table 2
+def table2(sentences: list[Sentence], conditions: list[str]) -> list[dict]:
+    rows = []
+    for name in conditions:
+        mse = [sentence_mse(s.preds[name][s.speech], s.gt[s.speech]) for s in sentences]
+        cc = [sentence_correlation(s.preds[name][s.speech], s.gt[s.speech]) for s in sentences]
+        pred_all = np.concatenate([s.preds[name][s.speech] for s in sentences])
+        gt_all = np.concatenate([s.gt[s.speech] for s in sentences])
+        m, m_se = mean_se(mse)
+        c, c_se = mean_se(cc)
+        paper = PAPER_TABLE2.get(name, {})
+        rows.append({"condition": name, "sentences": len(sentences), "mse": m, "mse_se": m_se,
+                     "cc": c, "cc_se": c_se, "cc_flat": flat_correlation(pred_all, gt_all),
+                     "paper_mse": paper.get("mse", ""), "paper_cc": paper.get("cc", ""),
+                     "_per_sentence_mse": mse})
+    return rows
+
+
+def significance(rows: list[dict], anova_conditions: list[str]) -> dict:
+    """One-way ANOVA over the per-sentence MSE of the models, and Holm-corrected paired t-tests."""
+    from scipy import stats
+
+    per = {r["condition"]: np.asarray(r["_per_sentence_mse"]) for r in rows}
+    out: dict = {"anova": None, "pairs": []}
+    groups = [per[c] for c in anova_conditions if c in per]
+    if len(groups) >= 2 and all(len(g) >= 2 for g in groups):
+        f, p = stats.f_oneway(*groups)
+        dof = (len(groups) - 1, sum(len(g) for g in groups) - len(groups))
+        out["anova"] = {"conditions": anova_conditions, "F": float(f), "p": float(p), "df": dof}
+    pairs = list(itertools.combinations(per, 2))
+    if pairs and all(len(per[a]) >= 2 for a in per):
+        tests = [stats.ttest_rel(per[a], per[b]) for a, b in pairs]
+        adjusted = holm([float(t.pvalue) for t in tests])
+        out["pairs"] = [{"a": a, "b": b, "t": float(t.statistic), "p": float(t.pvalue), "p_holm": q,
+                         "mean_diff": float(np.mean(per[a] - per[b]))}
+                        for (a, b), t, q in zip(pairs, tests, adjusted)]
+    return out
+
+
+# ------------------------------------------------------------------------------------------ per phone
+def phone_errors(sentences: list[Sentence], name: str, fps: float) -> list[dict]:
+    """One row per phone instance inside the speech span: label, duration (s), its frames' MSE."""
+    rows = []
+    for s in sentences:
+        err = np.mean((s.preds[name] - s.gt) ** 2, axis=1)  # (frames,)
+        owner = np.asarray(frame_phones(s.phones, len(s.gt), fps))
+        speech = np.zeros(len(s.gt), bool)
+        speech[s.speech] = True
+        for i, p in enumerate(s.phones):
+            frames = np.flatnonzero((owner == i) & speech)
+            if len(frames):
+                rows.append({"utt": s.utt, "phone": p.label, "duration": p.duration,
+                             "mse": float(err[frames].mean()), "frames": len(frames),
+                             "_frame_errors": err[frames]})
+    return rows
+
+
+def per_phoneme(instances: list[dict]) -> list[dict]:
+    """MSE per phoneme over all frames assigned to it, with the standard error over those frames."""
+    by: dict[str, list[np.ndarray]] = {}
+    for r in instances:
+        by.setdefault(r["phone"], []).append(r["_frame_errors"])
+    rows = []
+    for phone, chunks in by.items():
+        e = np.concatenate(chunks)
+        m, se = mean_se(e)
+        rows.append({"phone": phone, "mse": m, "se": se, "frames": len(e), "instances": len(chunks)})
+    return sorted(rows, key=lambda r: r["mse"])
+
+
+# ------------------------------------------------------------------------------------------ figures
+def _save(fig, out: Path, stem: str) -> list[str]:
+    names = []
+    for ext in ("png", "svg"):
+        fig.savefig(out / f"{stem}.{ext}", dpi=130, bbox_inches="tight")
+        names.append(f"{stem}.{ext}")
+    return names
+
+
+def figure3(s: Sentence, conditions: list[str], fps: float, out: Path, param: int = 0) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.arange(len(s.gt)) / fps
+    fig, ax = plt.subplots(figsize=(11, 3.8))
+    ax.plot(t, s.gt[:, param], color="black", lw=2.2, label="ground truth")
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, name in enumerate(conditions):
+        ax.plot(t, s.preds[name][:, param], lw=1.6, color=colours[i % len(colours)], label=name)
+    lo, hi = ax.get_ylim()
+    for p in s.phones:
+        ax.axvline(p.start, color="0.85", lw=0.8, zorder=0)
+        ax.text((p.start + p.end) / 2, lo + 0.02 * (hi - lo), p.label, ha="center", va="bottom", fontsize=8,
+                color="0.3")
+    ax.set_xlim(0, t[-1])
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(f"AAM parameter {param + 1}")
+    ax.set_title(f"Figure 3: AAM parameter {param + 1}, test sentence {s.utt}")
+    ax.legend(loc="upper right", fontsize=9)
+    names = _save(fig, out, "figure3")
+    plt.close(fig)
+    return names
+
+
+def figure4(per_model: dict[str, list[dict]], out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    first = next(iter(per_model))
+    order = [r["phone"] for r in per_model[first]]  # ranked by the first model's MSE
+    x = np.arange(len(order))
+    width = 0.8 / len(per_model)
+    fig, ax = plt.subplots(figsize=(max(10, len(order) * 0.32), 4))
+    for i, (name, rows) in enumerate(per_model.items()):
+        by = {r["phone"]: r for r in rows}
+        ax.bar(x + (i - (len(per_model) - 1) / 2) * width, [by[p]["mse"] if p in by else np.nan for p in order],
+               width, yerr=[by[p]["se"] if p in by else 0 for p in order], capsize=1.5, label=name)
+    ax.set_xticks(x, order, rotation=90)
+    ax.set_ylabel("MSE (AAM units)")
+    ax.set_title(f"Figure 4: MSE per phoneme (ranked by {first}), standard error over frames")
+    ax.legend(fontsize=9)
+    names = _save(fig, out, "figure4")
+    plt.close(fig)
+    return names
+
+
+def figure5(instances: list[dict], name: str, out: Path) -> tuple[list[str], float]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = np.array([r["duration"] * 1000 for r in instances])
+    e = np.array([r["mse"] for r in instances])
+    r = float(np.corrcoef(d, e)[0, 1]) if len(d) > 2 else float("nan")
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.scatter(d, e, s=8, alpha=0.45)
+    for row, di, ei in zip(instances, d, e):
+        if row["duration"] > LONG_PHONE_S:
+            ax.annotate(row["phone"], (di, ei), fontsize=8, xytext=(3, 3), textcoords="offset points")
+    ax.set_xlabel("phoneme duration (ms)")
+    ax.set_ylabel("MSE (AAM units)")
+    ax.set_title(f"Figure 5: {name} MSE against phoneme duration (r = {r:.2f}; phones > 330 ms labelled)")
+    names = _save(fig, out, "figure5")
+    plt.close(fig)
+    return names, r
+
+
+def side_by_side(corpus: Corpus, s: Sentence, conditions: list[str], out_path: Path) -> None:
+    """One clip, GT | model | model ..., each panel labelled, with the sentence's own audio."""
+    import cv2
+
+    from .aam import AAM
+    from .media import write_mp4
+
+    aam = AAM.load(corpus.aam_path)
+    audio, rate = corpus.audio(s.utt)
+    panels = [("GT", s.gt)] + [(c, s.preds[c]) for c in conditions]
+
+    def frames():
+        for k in range(len(s.gt)):
+            row = []
+            for label, params in panels:
+                img = np.ascontiguousarray(aam.render(params[k].astype(np.float32)))
+                cv2.putText(img, label, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 3, cv2.LINE_AA)
+                cv2.putText(img, label, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (20, 20, 20), 1, cv2.LINE_AA)
+                row.append(img)
+            yield np.concatenate(row, axis=1)
+
+    write_mp4(out_path, frames(), fps=corpus.fps, audio=audio, rate=rate)
+
+
+# ------------------------------------------------------------------------------------------ the report
+def _fmt(x, digits=2) -> str:
+    if isinstance(x, str):
+        return x
+    return "n/a" if x is None or not np.isfinite(x) else f"{x:.{digits}f}"
+
+
+def write_table2_csv(rows: list[dict], path: Path) -> None:
+    keys = ["condition", "sentences", "mse", "mse_se", "cc", "cc_se", "cc_flat", "paper_mse", "paper_cc"]
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+
+
+def table2_markdown(rows: list[dict]) -> str:
+    lines = ["| condition | MSE (± SE) | correlation (± SE) | flattened r | paper MSE | paper r |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['condition']} | {_fmt(r['mse'], 1)} ± {_fmt(r['mse_se'], 1)} | "
+                     f"{_fmt(r['cc'])} ± {_fmt(r['cc_se'], 3)} | {_fmt(r['cc_flat'])} | "
+                     f"{_fmt(r['paper_mse'], 1)} | {_fmt(r['paper_cc'])} |")
+    return "\n".join(lines)
+
+
+def significance_markdown(sig: dict) -> str:
+    lines = []
+    if sig["anova"]:
+        a = sig["anova"]
+        lines.append(f"One-way ANOVA over per-sentence MSE ({', '.join(a['conditions'])}): "
+                     f"F({a['df'][0]}, {a['df'][1]}) = {a['F']:.2f}, p = {a['p']:.3g}.")
+    if sig["pairs"]:
+        lines += ["", "| pair | mean MSE difference | t | p | p (Holm) |", "|---|---|---|---|---|"]
+        for p in sig["pairs"]:
+            lines.append(f"| {p['a']} vs {p['b']} | {p['mean_diff']:.2f} | {p['t']:.2f} | {p['p']:.3g} | "
+                         f"{p['p_holm']:.3g} |")
+    return "\n".join(lines)
+
+
+def markdown_to_html(md: str, title: str) -> str:
+    """Just enough Markdown (headings, tables, images, code blocks, paragraphs) for report.md."""
+    out, table, code = [], [], False
+
+    def flush_table():
+        if table:
+            head, *body = [r for r in table if not set(r.replace("|", "").strip()) <= set("-: ")]
+            cells = lambda r, tag: "".join(f"<{tag}>{html.escape(c.strip())}</{tag}>" for c in r.strip("|").split("|"))
+            out.append("<table><tr>" + cells(head, "th") + "</tr>" + "".join("<tr>" + cells(r, "td") + "</tr>" for r in body) + "</table>")
+            table.clear()
+
+    for line in md.splitlines():
+        if line.startswith("```"):
+            flush_table()
+            out.append("</pre>" if code else "<pre>")
+            code = not code
+        elif code:
+            out.append(html.escape(line))
+        elif line.startswith("|"):
+            table.append(line)
+        else:
+            flush_table()
+            if line.startswith("#"):
+                level = len(line) - len(line.lstrip("#"))
+                out.append(f"<h{level}>{html.escape(line.lstrip('#').strip())}</h{level}>")
+            elif line.startswith("!["):
+                alt, src = line[2:].split("](")
+                out.append(f'<p><img src="{html.escape(src.rstrip(")"))}" alt="{html.escape(alt)}"></p>')
+            elif line.strip():
+                out.append(f"<p>{html.escape(line)}</p>")
+    flush_table()
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
+             "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px 8px}"
+             "img{max-width:100%}pre{background:#f4f4f4;padding:1em;overflow-x:auto}")
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+            f"<style>{style}</style></head><body>\n" + "\n".join(out) + "\n</body></html>\n")
+
+
+# ------------------------------------------------------------------------------------------ command
+def evaluate(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Path, *,
+             framewise: str | None = None, command: str = "") -> dict:
+    """Run the whole evaluation; write table2.csv, the figures, the side-by-side clip and report.md/html."""
+    from .aam import aam_hash
+    from .models import display_name, load_model
+
+    t0 = time.time()
+    out.mkdir(parents=True, exist_ok=True)
+    corpus_hash = aam_hash(corpus.aam_path)
+    models: dict[str, object] = {}
+    for name, path in named_models:
+        model = load_model(path)
+        name = name or display_name(model)
+        if name in models:
+            raise ValueError(f"two models are named {name!r}: name them with NAME=MODEL")
+        if model.aam_hash != corpus_hash:
+            raise ValueError(f"{path}: trained for another AAM (hash {model.aam_hash[:12]}), "
+                             f"{corpus.aam_path} has {corpus_hash[:12]}")
+        models[name] = model
+    if framewise:
+        fw = load_model(framewise)
+        if fw.aam_hash != corpus_hash:
+            raise ValueError(f"{framewise}: trained for another AAM")
+        models["frame-wise DNN"] = fw
+    names = list(models)
+    model_names = [n for n in names if n != "frame-wise DNN"]
+
+    sentences = predict_test_split(corpus, models, out / "predictions")
+    mean = training_mean(corpus)
+    for s in sentences:
+        s.preds[MEAN_BASELINE] = np.broadcast_to(mean, s.gt.shape)
+    conditions = names + [MEAN_BASELINE]
+
+    rows = table2(sentences, conditions)
+    sig = significance(rows, model_names)
+    write_table2_csv(rows, out / "table2.csv")
+
+    # Figure 3 on the test sentence with the most phones, so that there is something to see
+    shown = max(sentences, key=lambda s: len(s.phones))
+    files = figure3(shown, model_names, corpus.fps, out)
+    instances = {n: phone_errors(sentences, n, corpus.fps) for n in model_names}
+    phonemes = {n: per_phoneme(instances[n]) for n in model_names}
+    with atomic_path(out / "per_phoneme.csv") as tmp, open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["model", "phone", "mse", "se", "frames", "instances"])
+        for n, rws in phonemes.items():
+            w.writerows([n, r["phone"], r["mse"], r["se"], r["frames"], r["instances"]] for r in rws)
+    files += figure4(phonemes, out)
+    first = model_names[0]
+    f5, r5 = figure5(instances[first], first, out)
+    files += f5
+    side_by_side(corpus, shown, model_names, out / "side_by_side.mp4")
+
+    summary = {"table2": [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows],
+               "significance": sig, "figure5_r": r5, "figure3_sentence": shown.utt,
+               "test_sentences": len(sentences), "speech_frames": int(sum(len(s.speech) for s in sentences)),
+               "seconds": time.time() - t0}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    md = report_markdown(corpus, summary, rows, sig, phonemes, first, r5, command)
+    (out / "report.md").write_text(md)
+    (out / "report.html").write_text(markdown_to_html(md, f"Objective evaluation: {corpus.name}"))
+    return summary
+
+
+def report_markdown(corpus, summary, rows, sig, phonemes, first, r5, command) -> str:
+    lowest = ", ".join(r["phone"] for r in phonemes[first][:5])
+    highest = ", ".join(r["phone"] for r in phonemes[first][-5:][::-1])
+    return f"""# Objective evaluation: {corpus.name}
+
+{summary['test_sentences']} test sentences, {summary['speech_frames']} speech frames; errors in raw AAM
+parameter units over the speech frames, as in the paper.
+
+## Table 2
+
+{table2_markdown(rows)}
+
+MSE: mean over frames and dimensions per sentence, then mean and standard error over sentences.
+Correlation: per sentence and dimension, averaged over dimensions, then over sentences; "flattened r"
+correlates all test speech frames and dimensions as one vector. The paper's figures are for KB-2k.
+
+{significance_markdown(sig)}
+
+## Figure 3: a trajectory
+
+![Figure 3](figure3.png)
+
+## Figure 4: MSE per phoneme
+
+Lowest for {first}: {lowest}. Highest: {highest}. (The paper: sibilants /zh z sh s/ lowest, then
+/jh ch/; velars /g k ng/ and `sp` highest.)
+
+![Figure 4](figure4.png)
+
+## Figure 5: MSE against phoneme duration
+
+Correlation between a phone instance's duration and its MSE for {first}: r = {r5:.2f} (the paper: 0.09).
+
+![Figure 5](figure5.png)
+
+## Side by side
+
+`side_by_side.mp4`: GT | {' | '.join(r['condition'] for r in rows if r['condition'] != MEAN_BASELINE and r['condition'] != 'frame-wise DNN')}, sentence {summary['figure3_sentence']}.
+
+## Command
+
+```
+{command}
+```
+
+Took {summary['seconds']:.0f} s.
+"""
+
+
+def cmd_evaluate(args) -> int:
+    from .models import parse_named_models
+
+    corpus = Corpus(args.corpus)
+    command = "python -m synthesis " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    summary = evaluate(corpus, parse_named_models(args.model), Path(args.out), framewise=args.framewise,
+                       command=command)
+    rows = summary["table2"]
+    print(f"Table 2 ({summary['test_sentences']} test sentences, {summary['speech_frames']} speech frames, raw AAM units)")
+    print(f"{'condition':>16} {'MSE':>9} {'SE':>7} {'CC':>6} {'SE':>6} {'flat r':>7} {'paper MSE':>10} {'paper CC':>9}")
+    for r in rows:
+        print(f"{r['condition']:>16} {_fmt(r['mse'], 2):>9} {_fmt(r['mse_se'], 2):>7} {_fmt(r['cc']):>6} "
+              f"{_fmt(r['cc_se'], 3):>6} {_fmt(r['cc_flat']):>7} {_fmt(r['paper_mse'], 1):>10} {_fmt(r['paper_cc']):>9}")
+    print(significance_markdown(summary["significance"]))
+    print(f"Figure 5 correlation: {summary['figure5_r']:.3f}")
+    print(f"report: {Path(args.out) / 'report.md'}")
+    return 0
