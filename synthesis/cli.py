@@ -155,8 +155,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--full", action="store_true", help="all 720 Harvard sentences (default: a 150-sentence subset)")
     p.add_argument("--no-serve", action="store_true", help="stop after importing the study")
 
-    p = _cmd(sub, "serve", "synthesis.demo:cmd_serve", "serve the study site with the production server (gunicorn)")
-    p.add_argument("--bind", default="127.0.0.1:8000")
     return parser
 
 
