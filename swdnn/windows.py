@@ -1,0 +1,230 @@
+"""Sliding windows over audio and visual frames (paper Eq. 1) and overlap-averaging (Eq. 4).
+
+Video frame ``k`` sits at ``t_k = k / fps`` seconds. Its **audio window** is ``audio_window`` MFCC frames
+(10 ms hop) around ``c = round(mfcc_rate * t_k)``: frames ``c - audio_window // 2 ... c + audio_window // 2
+- 1`` (for the paper's even windows, ``c - w_a/2 ... c + w_a/2 - 1``). Its **visual window** is the
+``visual_window`` (odd) video frames ``k - (w_v - 1)/2 ... k + (w_v - 1)/2``. Where a window reaches past
+the recording, the edge frame is repeated.
+
+Durations: an audio window of ``w_a`` frames spans ``10 * w_a + 20`` ms of signal in the paper's reckoning
+(``w_a`` hops plus the analysis window's overhang: 32 frames = 340 ms); a visual window spans ``w_v / fps``
+seconds (3 frames = 100 ms at 30 fps).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MFCC_RATE = 100  # MFCC frames per second (10 ms hop)
+
+
+class WindowError(ValueError):
+    """A window parameter or an array shape that cannot be used; the message carries the value."""
+
+
+def check_windows(*, audio_window: int, visual_window: int) -> None:
+    """Refuse window sizes the method cannot use."""
+    if int(audio_window) != audio_window or audio_window < 1:
+        raise WindowError(f"audio_window={audio_window} must be a positive number of MFCC frames")
+    if int(visual_window) != visual_window or visual_window < 1 or visual_window % 2 == 0:
+        raise WindowError(f"visual_window={visual_window} must be a positive odd number of video frames")
+
+
+def audio_window_ms(audio_window: int) -> int:
+    """The span of an audio window in the paper's reckoning, ms (32 frames -> 340 ms)."""
+    return 10 * audio_window + 20
+
+
+def visual_window_ms(visual_window: int, fps: float = 30) -> float:
+    """The span of a visual window, ms (3 frames at 30 fps -> 100 ms)."""
+    return 1000.0 * visual_window / fps
+
+
+def audio_centres(n_frames: int, *, fps: float, mfcc_rate: float = MFCC_RATE) -> np.ndarray:
+    """``c_k = round(mfcc_rate * k / fps)`` for video frames ``k = 0 .. n_frames - 1`` (halves round up).
+
+    Returns
+    -------
+    np.ndarray [shape=(n_frames,)], int64, MFCC frame indices
+    """
+    k = np.arange(n_frames, dtype=np.float64)
+    return np.floor(mfcc_rate * k / fps + 0.5).astype(np.int64)
+
+
+def audio_window_indices(
+    n_frames: int, n_mfcc_frames: int, *, audio_window: int, fps: float, mfcc_rate: float = MFCC_RATE
+) -> np.ndarray:
+    """MFCC frame indices of the audio window of every video frame, edge frames repeated.
+
+    Parameters
+    ----------
+    n_frames : int, video frames of the recording
+    n_mfcc_frames : int, MFCC frames of the recording (> 0)
+    audio_window : int, MFCC frames per window
+    fps : number > 0, video frames per second
+
+    Returns
+    -------
+    np.ndarray [shape=(n_frames, audio_window)], int64, each in ``[0, n_mfcc_frames)``
+    """
+    if n_mfcc_frames < 1:
+        raise WindowError(f"n_mfcc_frames={n_mfcc_frames}: the recording has no MFCC frames")
+    c = audio_centres(n_frames, fps=fps, mfcc_rate=mfcc_rate)
+    offsets = np.arange(audio_window) - audio_window // 2  # (audio_window,)
+    return np.clip(c[:, None] + offsets[None, :], 0, n_mfcc_frames - 1)
+
+
+def visual_window_indices(n_frames: int, *, visual_window: int) -> np.ndarray:
+    """Video frame indices of the visual window centred on every video frame, edge frames repeated.
+
+    Returns
+    -------
+    np.ndarray [shape=(n_frames, visual_window)], int64, each in ``[0, n_frames)``
+    """
+    if visual_window % 2 == 0:
+        raise WindowError(f"visual_window={visual_window} must be odd")
+    half = (visual_window - 1) // 2
+    offsets = np.arange(-half, half + 1)
+    return np.clip(np.arange(n_frames)[:, None] + offsets[None, :], 0, max(n_frames - 1, 0))
+
+
+def speech_frames(start_s: float, end_s: float, *, n_frames: int, fps: float) -> np.ndarray:
+    """The video frames that contain speech: frame ``k`` covers ``[k/fps, (k+1)/fps)`` and is kept when
+    that interval overlaps ``[start_s, end_s)`` (the first to the last non-silence phone).
+
+    Returns
+    -------
+    np.ndarray [shape=(m,)], int64, ascending frame indices within ``[0, n_frames)``
+    """
+    if end_s <= start_s:
+        raise WindowError(f"speech span [{start_s}, {end_s}) s is empty")
+    first = max(int(np.floor(start_s * fps + 1e-9)), 0)
+    last = min(int(np.ceil(end_s * fps - 1e-9)), n_frames)  # exclusive
+    return np.arange(first, last, dtype=np.int64)
+
+
+def overlap_average(windows: np.ndarray) -> np.ndarray:
+    """Paper Eq. 4: every output frame is the mean of all predicted visual windows that cover it.
+
+    Parameters
+    ----------
+    windows : np.ndarray [shape=(frames, visual_window, dims)]
+        row ``k`` is the window predicted for video frame ``k``, covering frames
+        ``k - (w_v-1)/2 ... k + (w_v-1)/2``; parts that fall outside ``[0, frames)`` are dropped.
+
+    Returns
+    -------
+    np.ndarray [shape=(frames, dims)]
+    """
+    windows = np.asarray(windows)
+    if windows.ndim != 3:
+        raise WindowError(f"windows must be (frames, visual_window, dims), got shape {windows.shape}")
+    n, wv, dims = windows.shape
+    if wv % 2 == 0:
+        raise WindowError(f"visual_window={wv} must be odd")
+    half = (wv - 1) // 2
+    total = np.zeros((n + 2 * half, dims), dtype=np.float64)
+    count = np.zeros(n + 2 * half, dtype=np.int64)
+    for j in range(wv):  # window position j of frame k lands on frame k - half + j (padded index k + j)
+        total[j:j + n] += windows[:, j]
+        count[j:j + n] += 1
+    return (total[half:half + n] / count[half:half + n, None]).astype(windows.dtype)
+
+
+# ------------------------------------------------------------------------------------ training samples
+@dataclass
+class Recording:
+    """One utterance as arrays: the input the SW-DNN sees and, for training, the target.
+
+    Attributes
+    ----------
+    mfcc : np.ndarray [shape=(n_mfcc_frames, n_mfcc)], MFCC frames at ``mfcc_rate`` Hz
+    n_frames : int, video frames of the recording
+    visual : np.ndarray [shape=(n_frames, dims)] or None, AAM parameters at video rate
+    speech : np.ndarray [shape=(m,)] or None, the video frames that contain speech (training samples;
+        see :func:`speech_frames`); None means every frame
+    """
+
+    mfcc: np.ndarray
+    n_frames: int
+    visual: np.ndarray | None = None
+    speech: np.ndarray | None = None
+
+
+@dataclass
+class WindowedData:
+    """Training or validation samples of many recordings, as index arrays into their concatenated frames.
+
+    Sample ``s`` is the audio window ``audio[audio_index[s]]`` and the visual window
+    ``visual[visual_index[s]]`` of video frame ``frame[s]`` (an index into ``visual``) of recording
+    ``recording[s]``. Windows are gathered per mini-batch, so memory stays at one copy of the frames.
+    """
+
+    audio: np.ndarray  # (total MFCC frames, n_mfcc)
+    visual: np.ndarray  # (total video frames, dims)
+    audio_index: np.ndarray  # (samples, audio_window) into audio
+    visual_index: np.ndarray  # (samples, visual_window) into visual
+    frame: np.ndarray  # (samples,) the centre video frame, into visual
+    recording: np.ndarray  # (samples,) which recording
+    speech: np.ndarray  # (samples,) bool, the centre frame contains speech
+    lengths: np.ndarray  # (recordings,) video frames per recording
+
+    def __len__(self) -> int:
+        return len(self.frame)
+
+    def inputs(self, rows: np.ndarray) -> np.ndarray:
+        """Stacked audio windows, (len(rows), audio_window * n_mfcc)."""
+        return self.audio[self.audio_index[rows]].reshape(len(rows), -1)
+
+    def targets(self, rows: np.ndarray) -> np.ndarray:
+        """Stacked visual windows, (len(rows), visual_window * dims)."""
+        return self.visual[self.visual_index[rows]].reshape(len(rows), -1)
+
+
+def windowed(
+    recordings: list[Recording],
+    *,
+    audio_window: int,
+    visual_window: int,
+    fps: float,
+    mfcc_rate: float = MFCC_RATE,
+    speech_only: bool = True,
+) -> WindowedData:
+    """The samples of ``recordings``: their speech frames (``speech_only``) or all their frames.
+
+    Windows reach into the neighbouring silence; edge frames are repeated where the recording ends.
+    """
+    check_windows(audio_window=audio_window, visual_window=visual_window)
+    if not recordings:
+        raise WindowError("no recordings to make windows of")
+    parts = {k: [] for k in ("ai", "vi", "frame", "rec", "speech")}
+    audio_offset = visual_offset = 0
+    for r, rec in enumerate(recordings):
+        if rec.visual is None:
+            raise WindowError(f"recording {r} has no visual frames to train on")
+        if len(rec.visual) != rec.n_frames:
+            raise WindowError(f"recording {r}: visual has {len(rec.visual)} frames, n_frames={rec.n_frames}")
+        is_speech = np.zeros(rec.n_frames, dtype=bool)
+        is_speech[rec.speech if rec.speech is not None else slice(None)] = True
+        rows = np.flatnonzero(is_speech) if speech_only else np.arange(rec.n_frames)
+        ai = audio_window_indices(rec.n_frames, len(rec.mfcc), audio_window=audio_window, fps=fps,
+                                  mfcc_rate=mfcc_rate)
+        vi = visual_window_indices(rec.n_frames, visual_window=visual_window)
+        parts["ai"].append(ai[rows] + audio_offset)
+        parts["vi"].append(vi[rows] + visual_offset)
+        parts["frame"].append(rows + visual_offset)
+        parts["rec"].append(np.full(len(rows), r))
+        parts["speech"].append(is_speech[rows])
+        audio_offset += len(rec.mfcc)
+        visual_offset += rec.n_frames
+    return WindowedData(
+        audio=np.concatenate([rec.mfcc for rec in recordings]).astype(np.float32),
+        visual=np.concatenate([rec.visual for rec in recordings]).astype(np.float32),
+        audio_index=np.concatenate(parts["ai"]),
+        visual_index=np.concatenate(parts["vi"]),
+        frame=np.concatenate(parts["frame"]),
+        recording=np.concatenate(parts["rec"]),
+        speech=np.concatenate(parts["speech"]),
+        lengths=np.array([rec.n_frames for rec in recordings]),
+    )
