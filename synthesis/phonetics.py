@@ -57,11 +57,12 @@ PHRASE_FINAL_FACTOR = 1.4  # the last syllable (from its vowel on) before a paus
 DURATION_SPREAD = 0.12  # sd of the seeded log-normal variation of each duration
 SIL_S = (0.25, 0.40)  # leading and trailing silence, seeded within this range
 PAUSE_S = (0.10, 0.60)  # the range of sp durations
-PAUSE_AT_BOUNDARY_P = 0.14  # chance of an sp before a phrase-starting word with no comma
+PAUSE_AT_BOUNDARY_P = 0.25  # chance of an sp before a phrase-starting word with no comma
 MIN_UTTERANCE_S = 0.62  # VocalTractLab's default pitch tier lasts 0.61 s: never shorter
 
 #: Words before which a phrase boundary (and so a seeded pause) may fall.
-PHRASE_STARTERS = frozenset("and but or so because when while where which that to with from for as".split())
+PHRASE_STARTERS = frozenset("and but or so because when while where which that to with from for as in on at of by "
+                            "into after before until then".split())
 
 
 class PhoneticsError(ValueError):
@@ -203,7 +204,7 @@ def f0_targets(segs: list[Segment], rng: np.random.Generator) -> list[tuple[floa
         target = base
         if s.stress in F0_ACCENT_ST and rng.random() < 0.8:
             target += F0_ACCENT_ST[s.stress] * float(rng.uniform(0.6, 1.3))
-        if i >= last_vowel and s.label != "sil":
+        if i >= last_vowel:  # the last vowel falls, and the voice stays low after it
             target = base + F0_FINAL_FALL_ST
         if s.label == "sp":
             phrase_start, reset = t + s.duration, reset - 0.5
