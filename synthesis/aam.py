@@ -1,0 +1,519 @@
+"""The Active Appearance Model of the lower face (paper section 3.1): the visual vector ``y``.
+
+Three linear models, after Cootes, Edwards and Taylor (1998):
+
+1. **Shape.** The landmarks of every training frame are Procrustes-aligned (translation, rotation,
+   scale) to a reference shape ``s0`` placed at the training frames' mean pose, so shape parameters
+   describe articulation, not head pose. PCA: ``s = s0 + b_s @ shape_components_``.
+2. **Appearance.** Every frame is warped into ``s0`` by a piecewise-affine warp over the Delaunay
+   triangulation of ``s0`` (each reference pixel keeps its triangle and barycentric coordinates, so the
+   warp is one ``cv2.remap``), and the shape-free textures get a PCA:
+   ``a = a0 + b_a @ texture_components_``.
+3. **Combined.** ``b = [r * b_s, b_a]`` with ``r**2`` = total appearance variance / total shape variance,
+   so a pixel of shape weighs like a grey level of texture; a third PCA gives ``y = b @ Q`` of at most
+   ``max_dims`` (the paper's 47) dimensions.
+
+:meth:`AAM.render` draws a vector ``y`` on the canvas of the mean training frame at the mean pose.
+The model is saved as ``aam.npz``; :attr:`AAM.hash` (also :func:`aam_hash` of a file) identifies its
+content, and models record it so they never render with the wrong AAM.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+FORMAT = 1
+
+
+class AAMError(ValueError):
+    """Bad AAM input or file; the message names the value or file and what was expected."""
+
+
+@dataclass(frozen=True)
+class AAMConfig:
+    """How an AAM is built; stored in ``aam.npz``."""
+
+    shape_variance: float = 0.999  # share of the aligned shapes' variance the shape PCA keeps
+    appearance_variance: float = 0.99  # share of the shape-free textures' variance the texture PCA keeps
+    combined_variance: float = 0.995  # share of the weighted [r b_s, b_a] variance the combined PCA keeps
+    max_dims: int = 47  # at most this many combined parameters (the paper's 47)
+    max_frames: int = 1500  # training frames (evenly spaced) that enter the appearance and combined PCAs
+    procrustes_iterations: int = 10
+
+    def __post_init__(self):
+        for name in ("shape_variance", "appearance_variance", "combined_variance"):
+            v = getattr(self, name)
+            if not 0 < v <= 1:
+                raise AAMError(f"{name}={v} must be in (0, 1]")
+        for name in ("max_dims", "max_frames", "procrustes_iterations"):
+            if getattr(self, name) < 1:
+                raise AAMError(f"{name}={getattr(self, name)} must be at least 1")
+
+
+# ------------------------------------------------------------------------------------------- geometry
+def similarity(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Least-squares similarity transform (no reflection) taking ``src`` onto ``dst``.
+
+    Parameters
+    ----------
+    src, dst : np.ndarray [shape=(points, 2)]
+
+    Returns
+    -------
+    scale : float
+    rotation : np.ndarray [shape=(2, 2)]
+    translation : np.ndarray [shape=(2,)]
+        ``dst ~ scale * src @ rotation.T + translation``.
+    """
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    u, sig, vt = np.linalg.svd(b.T @ a)
+    d = np.sign(np.linalg.det(u @ vt)) or 1.0
+    rot = u @ np.diag([1.0, d]) @ vt
+    var = (a**2).sum()
+    scale = float((sig * [1.0, d]).sum() / var) if var > 0 else 1.0
+    return scale, rot, mu_d - scale * mu_s @ rot.T
+
+
+def _apply(shape: np.ndarray, transform) -> np.ndarray:
+    scale, rot, t = transform
+    return scale * shape @ rot.T + t
+
+
+def _invert(transform):
+    scale, rot, t = transform
+    return 1.0 / scale, rot.T, -(t @ rot) / scale
+
+
+def procrustes_mean(shapes: np.ndarray, iterations: int = 10) -> np.ndarray:
+    """Generalised Procrustes analysis: the mean of (frames, points, 2) shapes, centred, unit norm."""
+    def normalise(s):
+        s = s - s.mean(0)
+        return s / np.linalg.norm(s)
+
+    mean = normalise(shapes[0].astype(np.float64))
+    for _ in range(iterations):
+        aligned = np.stack([_apply(s, similarity(s, mean)) for s in shapes])
+        new = normalise(aligned.mean(0))
+        if np.abs(new - mean).max() < 1e-9:
+            break
+        mean = new
+    return mean
+
+
+def _pca(x: np.ndarray, share: float, max_dims: int | None = None):
+    """PCA of centred rows ``x`` (n, d): (components (k, d), variances (k,), share of variance kept).
+
+    With fewer rows than columns (textures: ~2000 frames of ~100k values) it diagonalises the (n, n) Gram
+    matrix, one matrix product and a small eigenproblem, much faster than an SVD of ``x``.
+    """
+    if len(x) < x.shape[1]:
+        gram = (x @ x.T).astype(np.float64)
+        ev, u = np.linalg.eigh(gram)
+        order = np.argsort(ev)[::-1]
+        ev, u = np.clip(ev[order], 0, None), u[:, order]
+        sig = np.sqrt(ev)
+        r = int((sig > sig[0] * 1e-6).sum()) if sig[0] > 0 else 1
+        sig, u = sig[:r], u[:, :r]
+        vt = (u.T @ x.astype(np.float64)) / sig[:, None] if sig[0] > 0 else np.zeros((1, x.shape[1]))
+    else:
+        _, sig, vt = np.linalg.svd(x, full_matrices=False)
+    var = sig**2 / max(len(x) - 1, 1)
+    total = var.sum()
+    if total <= 0:
+        return vt[:1].astype(np.float32), var[:1], 1.0
+    k = int(np.searchsorted(np.cumsum(var) / total, share - 1e-12) + 1)
+    k = min(k, len(var), max_dims or len(var))
+    return vt[:k].astype(np.float32), var[:k], float(var[:k].sum() / total)
+
+
+def _triangle_affines(dst: np.ndarray, src: np.ndarray, triangles: np.ndarray):
+    """Per-triangle affine maps taking ``dst`` vertices onto ``src`` vertices.
+
+    Returns (T, 3, 2) matrices ``A`` with ``[x, y, 1] @ A[t]`` = the ``src`` point of ``dst`` point (x, y),
+    and a (T,) mask of triangles that are not degenerate in ``dst``.
+    """
+    m = np.concatenate([dst[triangles], np.ones((len(triangles), 3, 1))], axis=2)  # (T, 3, 3)
+    det = np.linalg.det(m)
+    ok = np.abs(det) > 1e-6
+    m[~ok] = np.eye(3)
+    return np.linalg.solve(m, src[triangles]), ok
+
+
+# ------------------------------------------------------------------------------------------------ AAM
+class AAM:
+    """An Active Appearance Model; build with :meth:`fit` or :meth:`load`.
+
+    Learned state (names ending in ``_``): ``mean_shape_`` (points, 2) px on the canvas, ``shape_components_``
+    (k_s, 2 * points), ``triangles_`` (T, 3), the reference pixels ``pixels_`` (n_pix, 2) (x, y) with their
+    ``pixel_vertices_`` (n_pix, 3) and ``barycentric_`` (n_pix, 3), ``mean_texture_`` (n_pix * 3,) RGB,
+    ``texture_components_`` (k_a, n_pix * 3), ``shape_weight_`` r, ``combined_components_`` (n_params,
+    k_s + k_a), ``mean_frame_`` (h, w, 3) uint8 and the variances of each PCA.
+    """
+
+    def __init__(self, config: AAMConfig = AAMConfig()):
+        self.config = config
+
+    # ---------------------------------------------------------------------------------------- fitting
+    def fit(self, frames: Iterable[np.ndarray], landmarks: np.ndarray, *, progress=None) -> "AAM":
+        """Build the model from training frames and their landmarks.
+
+        Parameters
+        ----------
+        frames : iterable of np.ndarray [shape=(h, w, 3)], uint8 RGB
+            Exactly ``len(landmarks)`` frames, in order; only ``config.max_frames`` of them, evenly spaced,
+            are kept (for the appearance and combined PCAs and the mean frame), so memory stays bounded.
+        landmarks : np.ndarray [shape=(frames, points, 2)], px
+            Every frame's landmarks; all of them enter the shape PCA.
+        progress : callable or None
+            Called with each frame consumed (e.g. a tqdm ``update``).
+        """
+        import cv2
+        from scipy.spatial import Delaunay
+
+        cfg = self.config
+        landmarks = np.asarray(landmarks, dtype=np.float64)
+        if landmarks.ndim != 3 or landmarks.shape[2] != 2 or landmarks.shape[1] < 3:
+            raise AAMError(f"landmarks must be (frames, points >= 3, 2), got shape {landmarks.shape}")
+        n, p, _ = landmarks.shape
+        if n < 2:
+            raise AAMError(f"an AAM needs at least 2 training frames, got {n}")
+
+        # 1. shape: reference s0 = the Procrustes mean at the mean pose; every frame aligned onto it
+        mean = procrustes_mean(landmarks, cfg.procrustes_iterations)
+        s0 = _apply(mean, similarity(mean, landmarks.mean(0)))
+        aligned = np.stack([_apply(s, similarity(s, s0)) for s in landmarks])  # (n, p, 2)
+        d_shape = (aligned - s0).reshape(n, 2 * p)
+        self.shape_components_, self.shape_variances_, self.shape_share_ = _pca(d_shape, cfg.shape_variance)
+        self.mean_shape_ = s0.astype(np.float32)
+
+        # 2. the reference frame: s0's triangulation and the pixels inside it
+        tri = Delaunay(s0)
+        self.triangles_ = tri.simplices.astype(np.int32)
+        if len(self.triangles_) > 254:  # triangle ids are drawn into a uint8 image
+            raise AAMError(f"{p} landmarks give {len(self.triangles_)} triangles; at most 254 are supported")
+        keep = np.unique(np.linspace(0, n - 1, min(n, cfg.max_frames)).round().astype(int))
+        kept_set = set(keep.tolist())
+        textures, frame_sum, h_w = [], None, None
+        count = 0
+        for i, frame in enumerate(frames):
+            if i >= n:
+                raise AAMError(f"more frames than landmarks ({n})")
+            if progress is not None:
+                progress(1)
+            if i not in kept_set:
+                count += 1
+                continue
+            frame = self._check_frame(frame, h_w)
+            if h_w is None:
+                h_w = frame.shape[:2]
+                self._set_reference_pixels(tri, h_w)
+            frame_sum = frame.astype(np.float64) if frame_sum is None else frame_sum + frame
+            textures.append(self._sample(frame, landmarks[i]))
+            count += 1
+        if count != n:
+            raise AAMError(f"got {count} frames for {n} landmark frames")
+        self.mean_frame_ = np.round(frame_sum / len(keep)).astype(np.uint8)
+
+        # 3. appearance PCA of the shape-free textures
+        textures = np.stack(textures)  # (k, n_pix * 3) float32
+        self.mean_texture_ = textures.mean(0)
+        textures -= self.mean_texture_
+        self.texture_components_, self.texture_variances_, self.texture_share_ = _pca(textures, cfg.appearance_variance)
+
+        # 4. combined PCA of [r b_s, b_a] over the kept frames
+        b_s = d_shape[keep] @ self.shape_components_.T.astype(np.float64)
+        b_a = textures @ self.texture_components_.T
+        self.shape_weight_ = float(np.sqrt(self.texture_variances_.sum() / max(self.shape_variances_.sum(), 1e-12)))
+        b = np.concatenate([self.shape_weight_ * b_s, b_a], axis=1)
+        self.combined_components_, self.combined_variances_, self.combined_share_ = _pca(
+            b, cfg.combined_variance, cfg.max_dims)
+        self._prepare()
+        return self
+
+    @staticmethod
+    def _check_frame(frame, h_w):
+        frame = np.asarray(frame)
+        if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
+            raise AAMError(f"frames must be (h, w, 3) uint8 RGB, got {frame.shape} {frame.dtype}")
+        if h_w is not None and frame.shape[:2] != tuple(h_w):
+            raise AAMError(f"frame size {frame.shape[1]}x{frame.shape[0]} differs from the model's {h_w[1]}x{h_w[0]}")
+        return frame
+
+    def _set_reference_pixels(self, tri, h_w) -> None:
+        """The canvas pixels (centres) inside s0's mesh, each with its triangle's vertices and barycentrics."""
+        h, w = h_w
+        yy, xx = np.mgrid[0:h, 0:w]
+        pts = np.stack([xx.ravel(), yy.ravel()], axis=1).astype(np.float64)
+        simplex = tri.find_simplex(pts)
+        inside = simplex >= 0
+        pts, simplex = pts[inside], simplex[inside]
+        t = tri.transform[simplex]  # (n_pix, 3, 2): barycentric transform per pixel's triangle
+        bary2 = np.einsum("nij,nj->ni", t[:, :2], pts - t[:, 2])
+        self.pixels_ = pts.astype(np.int32)
+        self.pixel_vertices_ = self.triangles_[simplex]
+        self.barycentric_ = np.concatenate([bary2, 1 - bary2.sum(1, keepdims=True)], axis=1).astype(np.float32)
+
+    def _sample(self, frame: np.ndarray, landmarks: np.ndarray) -> np.ndarray:
+        """The shape-free texture of ``frame``: its pixels under the warp of s0 onto ``landmarks``, (n_pix * 3,)."""
+        import cv2
+
+        xy = np.einsum("nk,nkd->nd", self.barycentric_, landmarks[self.pixel_vertices_].astype(np.float32))
+        # cv2 maps must be under 32767 rows: lay the n_pix samples out as rows of 256
+        n = len(xy)
+        grid = np.zeros((-(-n // 256) * 256, 2), np.float32)
+        grid[:n] = xy
+        grid = grid.reshape(-1, 256, 2)
+        sampled = cv2.remap(frame, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return sampled.reshape(-1, 3)[:n].reshape(-1).astype(np.float32)
+
+    def _prepare(self) -> None:
+        """Derived arrays for fast encoding and rendering (not saved)."""
+        k_s = len(self.shape_components_)
+        q = self.combined_components_.astype(np.float64)  # (n_params, k_s + k_a)
+        # y -> shape offsets (2p,) and texture (n_pix*3,) directly: one matrix product each
+        self._y_to_shape = (q[:, :k_s] / self.shape_weight_ @ self.shape_components_).astype(np.float32)
+        self._y_to_texture = (q[:, k_s:] @ self.texture_components_).astype(np.float32)
+        h, w = self.mean_frame_.shape[:2]
+        x0, y0 = self.pixels_.min(0)
+        x1, y1 = self.pixels_.max(0)
+        self._ref_box = (int(x0), int(y0), int(x1) + 1, int(y1) + 1)
+        self._ref_flat = (self.pixels_[:, 1] - y0) * (self._ref_box[2] - x0) + (self.pixels_[:, 0] - x0)
+        self._grid_y, self._grid_x = np.mgrid[0:h, 0:w].astype(np.float32)
+        self._hash = None
+
+    # --------------------------------------------------------------------------------------- encoding
+    @property
+    def n_params(self) -> int:
+        """Dimensions of ``y`` (at most ``config.max_dims``)."""
+        return len(self.combined_components_)
+
+    @property
+    def frame_size(self) -> tuple[int, int]:
+        """(height, width) of the canvas, px."""
+        return tuple(self.mean_frame_.shape[:2])
+
+    def align(self, landmarks: np.ndarray):
+        """The similarity transform taking a frame's landmarks (points, 2) onto the reference shape."""
+        landmarks = np.asarray(landmarks, dtype=np.float64)
+        if landmarks.shape != self.mean_shape_.shape:
+            raise AAMError(f"landmarks must be {self.mean_shape_.shape}, got {landmarks.shape}")
+        return similarity(landmarks, self.mean_shape_.astype(np.float64))
+
+    def encode(self, frame: np.ndarray, landmarks: np.ndarray) -> np.ndarray:
+        """The AAM parameters of one frame.
+
+        Parameters
+        ----------
+        frame : np.ndarray [shape=(h, w, 3)], uint8 RGB
+        landmarks : np.ndarray [shape=(points, 2)], px
+
+        Returns
+        -------
+        y : np.ndarray [shape=(n_params,)], float32
+        """
+        frame = self._check_frame(frame, self.frame_size)
+        aligned = _apply(np.asarray(landmarks, np.float64), self.align(landmarks))
+        b_s = (aligned - self.mean_shape_).reshape(-1) @ self.shape_components_.T
+        b_a = (self._sample(frame, np.asarray(landmarks, np.float32)) - self.mean_texture_) @ self.texture_components_.T
+        b = np.concatenate([self.shape_weight_ * b_s, b_a])
+        return (self.combined_components_ @ b).astype(np.float32)
+
+    def shape(self, y: np.ndarray) -> np.ndarray:
+        """Landmarks of ``y`` at the mean pose: (n_params,) -> (points, 2) px, or (frames, n_params) -> (frames, points, 2)."""
+        y = self._check_params(y)
+        return (self.mean_shape_.reshape(-1) + y @ self._y_to_shape).reshape(y.shape[:-1] + self.mean_shape_.shape)
+
+    def texture(self, y: np.ndarray) -> np.ndarray:
+        """Shape-free texture of ``y``: (..., n_params) -> (..., n_pix * 3) RGB float32."""
+        y = self._check_params(y)
+        return self.mean_texture_ + y @ self._y_to_texture
+
+    def _check_params(self, y) -> np.ndarray:
+        y = np.asarray(y, dtype=np.float32)
+        if y.ndim not in (1, 2) or y.shape[-1] != self.n_params:
+            raise AAMError(f"AAM parameters must be (frames, {self.n_params}) or ({self.n_params},), got shape {y.shape}")
+        if not np.isfinite(y).all():
+            raise AAMError("AAM parameters contain NaN or infinity")
+        return y
+
+    # -------------------------------------------------------------------------------------- rendering
+    def render(self, y: np.ndarray) -> np.ndarray:
+        """Draw one parameter vector (n_params,) on the mean frame's canvas: (h, w, 3) uint8 RGB."""
+        return self.paint(self.texture(y), self.shape(y))
+
+    def render_many(self, params: np.ndarray, *, chunk: int = 64):
+        """Yield the (h, w, 3) uint8 frames of (frames, n_params) parameters; textures made in batches."""
+        params = self._check_params(params)
+        if params.ndim != 2:
+            raise AAMError(f"AAM parameters must be (frames, {self.n_params}), got shape {params.shape}")
+        for start in range(0, len(params), chunk):
+            y = params[start : start + chunk]
+            for tex_img, shp in zip(self._texture_images(self.texture(y)), self.shape(y)):
+                yield self._warp(tex_img, shp)
+
+    def paint(self, texture: np.ndarray, shape: np.ndarray) -> np.ndarray:
+        """Warp a shape-free texture (n_pix * 3,) onto ``shape`` (points, 2, canvas px) over the mean frame."""
+        return self._warp(self._texture_images(np.asarray(texture, np.float32)[None])[0], np.asarray(shape))
+
+    def _texture_images(self, textures: np.ndarray) -> np.ndarray:
+        """(k, n_pix * 3) textures -> (k, box h, box w, 3) uint8 images of the reference box.
+
+        Outside the mesh they hold the mean frame, so bilinear samples at the mesh edge blend into what
+        surrounds it.
+        """
+        rx0, ry0, rx1, ry1 = self._ref_box
+        imgs = np.repeat(self.mean_frame_[None, ry0:ry1, rx0:rx1], len(textures), axis=0)
+        flat = imgs.reshape(len(textures), -1, 3)
+        flat[:, self._ref_flat] = np.clip(textures.reshape(len(textures), -1, 3) + 0.5, 0, 255).astype(np.uint8)
+        return imgs
+
+    def _warp(self, tex_img: np.ndarray, shape: np.ndarray) -> np.ndarray:
+        """Piecewise-affine warp of a reference-box texture image onto ``shape``, over the mean frame."""
+        import cv2
+
+        canvas = self.mean_frame_.copy()
+        ids, (x0, y0) = self._triangle_ids(shape)
+        if ids is None:
+            return canvas
+        aff, ok = _triangle_affines(shape.astype(np.float64), self.mean_shape_.astype(np.float64), self.triangles_)
+        aff[~ok] = 0
+        aff[:, 2] -= self._ref_box[:2]  # offsets into the reference box's coordinates
+        h, w = ids.shape
+        xx, yy = self._grid_x[y0 : y0 + h, x0 : x0 + w], self._grid_y[y0 : y0 + h, x0 : x0 + w]
+        # per-pixel affine coefficients by table look-up on the triangle id (0: outside, maps anywhere)
+        lut = np.zeros((256, 6), np.float32)
+        lut[1 : len(aff) + 1] = aff.reshape(len(aff), 6)  # rows: (x, y, 1) coefficient of (map_x, map_y)
+        c = [cv2.LUT(ids, lut[:, j].copy()) for j in range(6)]
+        map_x = xx * c[0] + yy * c[2] + c[4]
+        map_y = xx * c[1] + yy * c[3] + c[5]
+        warped = cv2.remap(tex_img, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        region = canvas[y0 : y0 + h, x0 : x0 + w]
+        cv2.copyTo(warped, (ids > 0).view(np.uint8), region)
+        return canvas
+
+    def _triangle_ids(self, shape: np.ndarray):
+        """1 + the index of the triangle covering each pixel centre of ``shape``'s bounding box (0: outside)."""
+        import cv2
+
+        h, w = self.frame_size
+        x0 = max(int(np.floor(shape[:, 0].min())), 0)
+        y0 = max(int(np.floor(shape[:, 1].min())), 0)
+        x1 = min(int(np.ceil(shape[:, 0].max())) + 1, w)
+        y1 = min(int(np.ceil(shape[:, 1].max())) + 1, h)
+        if x1 <= x0 or y1 <= y0:
+            return None, (0, 0)
+        ids = np.zeros((y1 - y0, x1 - x0), np.uint8)  # at most 254 triangles (checked at fit)
+        pts = np.round((shape - [x0, y0]) * 16).astype(np.int32)  # 4 sub-pixel bits
+        for t, tri in enumerate(self.triangles_):
+            cv2.fillConvexPoly(ids, pts[tri], t + 1, lineType=cv2.LINE_8, shift=4)
+        return ids, (x0, y0)
+
+    def mesh_mask(self, landmarks: np.ndarray) -> np.ndarray:
+        """(h, w) bool: the pixels of the canvas inside the mesh of ``landmarks`` (points, 2)."""
+        mask = np.zeros(self.frame_size, bool)
+        ids, (x0, y0) = self._triangle_ids(np.asarray(landmarks, np.float64))
+        if ids is not None:
+            mask[y0 : y0 + ids.shape[0], x0 : x0 + ids.shape[1]] = ids > 0
+        return mask
+
+    def reconstruct(self, frame: np.ndarray, landmarks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``render(encode(frame))`` at the frame's own pose: (image (h, w, 3) uint8, landmarks (points, 2) px)."""
+        y = self.encode(frame, landmarks)
+        shape = _apply(self.shape(y).astype(np.float64), _invert(self.align(landmarks)))
+        return self.paint(self.texture(y), shape), shape.astype(np.float32)
+
+    # ------------------------------------------------------------------------------------------ files
+    _ARRAYS = ("mean_shape_", "shape_components_", "shape_variances_", "triangles_", "pixels_", "pixel_vertices_",
+               "barycentric_", "mean_texture_", "texture_components_", "texture_variances_",
+               "combined_components_", "combined_variances_", "mean_frame_")
+    _SCALARS = ("shape_weight_", "shape_share_", "texture_share_", "combined_share_")
+
+    def _state(self) -> dict[str, np.ndarray]:
+        meta = {"format": FORMAT, "config": asdict(self.config), **{k: float(getattr(self, k)) for k in self._SCALARS}}
+        state = {k: np.ascontiguousarray(getattr(self, k)) for k in self._ARRAYS}
+        state["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8)
+        return state
+
+    @property
+    def hash(self) -> str:
+        """Content hash (sha256, 16 hex digits) of the model's arrays and settings."""
+        if getattr(self, "_hash", None) is None:
+            self._hash = _content_hash(self._state())
+        return self._hash
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write ``aam.npz`` atomically (with its content hash inside)."""
+        from .media import atomic_path
+
+        state = self._state()
+        state["hash"] = np.frombuffer(self.hash.encode(), dtype=np.uint8)
+        with atomic_path(path, suffix=".npz") as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, **state)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "AAM":
+        path = Path(path)
+        if not path.is_file():
+            raise AAMError(f"{path}: no such AAM file (run `python -m synthesis features` first)")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                state = {k: z[k] for k in z.files}
+            meta = json.loads(bytes(state.pop("meta")).decode())
+            stored = bytes(state.pop("hash")).decode()
+        except Exception as exc:
+            raise AAMError(f"{path}: not an AAM file ({exc})") from exc
+        if meta.get("format") != FORMAT:
+            raise AAMError(f"{path}: AAM format {meta.get('format')} is not {FORMAT}")
+        aam = cls(AAMConfig(**meta["config"]))
+        for k in cls._ARRAYS:
+            setattr(aam, k, state[k])
+        for k in cls._SCALARS:
+            setattr(aam, k, meta[k])
+        aam._prepare()
+        if aam.hash != stored:
+            raise AAMError(f"{path}: content does not match its hash (corrupt or edited)")
+        return aam
+
+    def summary(self) -> str:
+        return (f"AAM: {self.n_params} parameters keeping {100 * self.combined_share_:.2f}% of the combined variance; "
+                f"shape {len(self.shape_components_)} modes ({100 * self.shape_share_:.2f}%), appearance "
+                f"{len(self.texture_components_)} modes ({100 * self.texture_share_:.2f}%) over "
+                f"{len(self.pixels_)} pixels, {len(self.triangles_)} triangles")
+
+
+def _content_hash(state: dict[str, np.ndarray]) -> str:
+    h = hashlib.sha256()
+    for k in sorted(state):
+        a = np.ascontiguousarray(state[k])
+        h.update(f"{k}:{a.dtype.str}:{a.shape};".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()[:16]
+
+
+def aam_hash(path: str | os.PathLike) -> str:
+    """The content hash stored in an ``aam.npz`` (read without loading the model)."""
+    path = Path(path)
+    if not path.is_file():
+        raise AAMError(f"{path}: no such AAM file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return bytes(z["hash"]).decode()
+    except Exception as exc:
+        raise AAMError(f"{path}: not an AAM file ({exc})") from exc
+
+
+def psnr(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> float:
+    """Peak signal-to-noise ratio, dB, of two uint8 images (peak 255), over the pixels of ``mask`` (h, w)."""
+    d = a.astype(np.float64) - b.astype(np.float64)
+    if mask is not None:
+        d = d[mask]
+    mse = float(np.mean(d**2))
+    return float("inf") if mse == 0 else 10 * np.log10(255.0**2 / mse)

@@ -1,0 +1,129 @@
+"""The Active Appearance Model: reconstruction quality, Procrustes invariance, the warp, files and errors."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from synthesis import face
+from synthesis.aam import AAM, AAMConfig, AAMError, aam_hash, psnr
+
+
+def face_clip(n: int, seed: int):
+    """``n`` frames of the demo talker's face moving smoothly at random: (frames list, (n, 34, 2) landmarks)."""
+    rng = np.random.default_rng(seed)
+
+    def smooth(lo, hi):
+        x = np.convolve(np.cumsum(rng.standard_normal(n + 20)), np.ones(9) / 9, "same")[10:-10]
+        return lo + (hi - lo) * (x - x.min()) / (np.ptp(x) + 1e-9)
+
+    params = face.FaceParams(LD=smooth(-0.05, 1.4), LP=smooth(0, 0.8), JA=smooth(-7, -2),
+                             TTX=smooth(3.5, 4.5), TTY=smooth(-1.5, 0))
+    return face.render_frames(params)
+
+
+@pytest.fixture(scope="module")
+def trained():
+    frames, landmarks = face_clip(360, seed=1)
+    return AAM(AAMConfig(max_frames=240)).fit(frames, landmarks)
+
+
+@pytest.fixture(scope="module")
+def unseen():
+    return face_clip(12, seed=2)
+
+
+def test_unseen_frames_are_reconstructed_within_30_db_and_1_px(trained, unseen):
+    psnrs = []
+    for frame, lm in zip(*unseen):
+        image, shape = trained.reconstruct(frame, lm)
+        psnrs.append(psnr(image, frame, trained.mesh_mask(lm)))
+        assert np.sqrt(((shape - lm) ** 2).sum(1).mean()) <= 1.0
+    # 360 training frames cover the widest openings thinly: those few frames reach ~28 dB
+    assert np.mean(psnrs) >= 30 and min(psnrs) >= 25, psnrs
+
+
+def test_it_keeps_the_stated_variance_in_at_most_47_dimensions(trained):
+    assert 1 <= trained.n_params <= 47
+    assert trained.combined_share_ >= 0.995 - 1e-9
+    assert trained.shape_share_ >= 0.999 - 1e-9 and trained.texture_share_ >= 0.99 - 1e-9
+    small = AAM(AAMConfig(max_dims=3, max_frames=40)).fit(*face_clip(40, seed=3))
+    assert small.n_params == 3 and small.combined_share_ < 0.995
+
+
+def test_the_warp_into_the_mean_shape_and_back_is_faithful(trained, unseen):
+    # sampled into the mean shape and painted back onto its own landmarks, a frame loses only what two
+    # bilinear resamplings lose (most where a wide-open mouth is squeezed into the mean mouth)
+    for frame, lm in zip(*unseen):
+        back = trained.paint(trained._sample(frame, lm), lm)
+        assert psnr(back, frame, trained.mesh_mask(lm)) > 35
+
+
+def test_encoding_ignores_head_pose(trained, unseen):
+    import cv2
+
+    frame, lm = unseen[0][5], unseen[1][5]
+    # the same face moved 6 px right, 4 px up and turned 3 degrees about the mouth
+    m = cv2.getRotationMatrix2D((128.0, 150.0), 3.0, 1.0)
+    m[:, 2] += [6, -4]
+    moved = cv2.warpAffine(frame, m, (256, 256), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    moved_lm = lm @ m[:, :2].T + m[:, 2]
+    y, y_moved = trained.encode(frame, lm), trained.encode(moved, moved_lm)
+    assert np.abs(trained.shape(y) - trained.shape(y_moved)).max() < 0.3  # px
+    # the moved face is encoded nearer to itself than to any other frame (resampling blurs it a little)
+    others = np.stack([trained.encode(f, l) for f, l in zip(*unseen)])
+    dist = np.linalg.norm(others - y_moved, axis=1)
+    assert np.argmin(dist) == 5 and np.sort(dist)[1] > 3 * dist[5]
+
+
+def test_render_draws_on_the_mean_frame_canvas(trained):
+    zero = trained.render(np.zeros(trained.n_params, np.float32))
+    assert zero.shape == trained.mean_frame_.shape and zero.dtype == np.uint8
+    outside = ~trained.mesh_mask(trained.mean_shape_)
+    assert np.array_equal(zero[outside], trained.mean_frame_[outside])
+    frames = list(trained.render_many(np.zeros((3, trained.n_params), np.float32)))
+    assert all(np.array_equal(f, zero) for f in frames)
+
+
+def test_save_and_load_keep_the_model_and_its_hash(trained, tmp_path):
+    path = tmp_path / "aam.npz"
+    trained.save(path)
+    loaded = AAM.load(path)
+    assert aam_hash(path) == trained.hash == loaded.hash and len(trained.hash) == 16
+    y = np.linspace(-1, 1, trained.n_params).astype(np.float32) * np.sqrt(trained.combined_variances_).astype(np.float32)
+    assert np.array_equal(loaded.render(y), trained.render(y))
+    # a model fitted to other frames has another hash
+    other = AAM(AAMConfig(max_frames=40)).fit(*face_clip(40, seed=4))
+    assert other.hash != trained.hash
+
+
+def test_a_damaged_or_missing_file_is_refused(trained, tmp_path):
+    with pytest.raises(AAMError, match="no such AAM file"):
+        AAM.load(tmp_path / "missing.npz")
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(AAMError, match="not an AAM file"):
+        AAM.load(bad)
+    state = trained._state()
+    state["hash"] = np.frombuffer(b"0" * 16, np.uint8)
+    with open(tmp_path / "edited.npz", "wb") as f:
+        np.savez(f, **state)
+    with pytest.raises(AAMError, match="does not match its hash"):
+        AAM.load(tmp_path / "edited.npz")
+
+
+def test_bad_input_is_refused_with_the_shape_expected(trained, unseen):
+    with pytest.raises(AAMError, match=rf"must be \(frames, {trained.n_params}\) or \({trained.n_params},\), got shape \(5, 99\)"):
+        trained.render(np.zeros((5, 99)))
+    with pytest.raises(AAMError, match="NaN"):
+        trained.render(np.full(trained.n_params, np.nan))
+    with pytest.raises(AAMError, match=r"landmarks must be \(34, 2\)"):
+        trained.encode(unseen[0][0], np.zeros((30, 2)))
+    with pytest.raises(AAMError, match="frames must be"):
+        trained.encode(unseen[0][0][..., 0], unseen[1][0])
+    with pytest.raises(AAMError, match=r"landmarks must be \(frames, points >= 3, 2\)"):
+        AAM().fit([], np.zeros((4, 34)))
+    frames, lm = face_clip(6, seed=5)
+    with pytest.raises(AAMError, match="got 5 frames for 6 landmark frames"):
+        AAM().fit(frames[:5], lm)
+    with pytest.raises(AAMError, match="shape_variance=1.5"):
+        AAMConfig(shape_variance=1.5)
