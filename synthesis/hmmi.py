@@ -54,6 +54,8 @@ FILE_FORMAT = 1
 FEATURE_RATE = 100.0  # joint feature frames per second (the MFCC hop of 10 ms)
 LOG_2PI = math.log(2 * math.pi)
 NEG_INF = -np.inf
+LM_SCALES = (1.0, 2.0, 4.0, 8.0)  # grammar scales tried on the validation split
+PHONE_PENALTIES = (0.0, -5.0, -10.0)  # log-probability per decoded phone, tried with each scale
 
 #: Broad classes a phone with too little data backs off to: grouped by place of articulation (visemes),
 #: because what HMMI has to get right is the face.
@@ -89,8 +91,10 @@ class HMMIConfig:
     weight_floor: float = 1e-3  # floor on mixture weights
     min_frames_per_gaussian: float = 3.0  # x feature dims: frames one full-covariance mixture needs
     bigram_smoothing: float = 1.0  # Dirichlet prior weight of the unigram in the phone bigram
-    lm_scale: float = 1.0  # grammar scale of the bigram in decoding
-    phone_penalty: float = 0.0  # log-probability added per decoded phone
+    # decoding: grammar scale of the bigram and log-probability per decoded phone (chosen on the validation
+    # split by fit when it has one; see tune_grammar)
+    lm_scale: float = 1.0
+    phone_penalty: float = 0.0
     max_inversion_iterations: int = 50
     tol: float = 1e-5  # stop inverting when the relative likelihood gain is below this
     seed: int = 0
@@ -290,10 +294,12 @@ def _pad_segments(segments: list[tuple[int, int]]):
     return np.where(valid, idx, 0), valid, lengths
 
 
-def phone_correct(ref: list[str], hyp: list[str]) -> float:
-    """HTK's "Correct": (N - substitutions - deletions) / N after a minimum-edit alignment of ``hyp`` to
-    ``ref`` (N phones); insertions are not counted against it."""
+def phone_scores(ref: list[str], hyp: list[str]) -> tuple[float, float]:
+    """HTK's phone "Correct" and "Accuracy" of ``hyp`` against ``ref`` (N phones), after a minimum-edit
+    alignment: correct = (N - substitutions - deletions) / N, accuracy = correct - insertions / N."""
     n, m = len(ref), len(hyp)
+    if n == 0:
+        raise HMMIError("no reference phones")
     cost = np.zeros((n + 1, m + 1), dtype=np.int64)  # edit distance
     hits = np.zeros((n + 1, m + 1), dtype=np.int64)  # matches on the best path
     cost[:, 0], cost[0, :] = np.arange(n + 1), np.arange(m + 1)
@@ -304,7 +310,7 @@ def phone_correct(ref: list[str], hyp: list[str]) -> float:
                        (cost[i - 1, j] + 1, -hits[i - 1, j]), (cost[i, j - 1] + 1, -hits[i, j - 1])]
             c, h = min(options)
             cost[i, j], hits[i, j] = c, -h
-    return float(hits[n, m] / n) if n else float("nan")
+    return float(hits[n, m] / n), float(1 - cost[n, m] / n)
 
 
 # ------------------------------------------------------------------------------------------- the model
@@ -372,9 +378,11 @@ class HMMIModel:
         except ImportError:
             self.aam_hash = ""
         utterances = [(corpus.mfcc(utt), corpus.visual(utt), corpus.phones(utt)) for utt in ids]
-        return self.fit_features(utterances, fps=corpus.fps, progress=progress)
+        validation = [(corpus.mfcc(utt), corpus.phones(utt)) for utt in corpus.ids("val")
+                      if corpus.path(utt, "mfcc.npy").is_file()]
+        return self.fit_features(utterances, fps=corpus.fps, validation=validation, progress=progress)
 
-    def fit_features(self, utterances, *, fps: float, progress: bool = True) -> "HMMIModel":
+    def fit_features(self, utterances, *, fps: float, validation=None, progress: bool = True) -> "HMMIModel":
         """Train on feature arrays.
 
         Parameters
@@ -383,6 +391,8 @@ class HMMIModel:
             mfcc (frames at 100 Hz, >= n_mfcc) cepstra; visual (video frames, dims) AAM parameters at
             ``fps``; phones the utterance's labels, seconds.
         fps : float, video rate of ``visual``, Hz
+        validation : list of (mfcc, phones), optional
+            Held-out sentences on which :meth:`tune_grammar` chooses the decoding's grammar scale.
         """
         from tqdm import tqdm
 
@@ -464,6 +474,8 @@ class HMMIModel:
         self._fit_bigram([[lab for lab, _, _ in segs] for segs in labelled])
         self._log(f"{len(self.units_)} models ({len(by_phone)} phones) trained in {time.time() - t0:.1f} s")
         self._prepare()
+        if validation:
+            self.tune_grammar(validation)
         return self
 
     def _log(self, line: str) -> None:
@@ -589,28 +601,34 @@ class HMMIModel:
         lbm = lp.reshape(len(x), len(units), S, M) + self._log_w[units][None]
         return _logsumexp(lbm, 3), lbm
 
-    def decode(self, a: np.ndarray) -> list[tuple[str, int, int]]:
+    def decode(self, a: np.ndarray, *, lm_scale: float | None = None, phone_penalty: float | None = None,
+               log_b: np.ndarray | None = None) -> list[tuple[str, int, int]]:
         """Transcript-free phone-loop Viterbi on z-scored audio vectors ``a`` (frames, n_audio).
 
-        Returns ``(unit, start, end)`` feature-frame ranges tiling the utterance.
+        ``lm_scale`` and ``phone_penalty`` default to the configured (validation-tuned) ones; ``log_b``
+        ((frames, units * states) audio-marginal state log-likelihoods) may be passed to decode the same
+        audio many times. Returns ``(unit, start, end)`` feature-frame ranges tiling the utterance.
         """
         cfg = self.config
+        lm_scale = cfg.lm_scale if lm_scale is None else lm_scale
+        phone_penalty = cfg.phone_penalty if phone_penalty is None else phone_penalty
         U, S, _ = self._log_w.shape
         T = len(a)
         if T < S:
             raise HMMIError(f"audio of {T} frames is shorter than one phone model ({S} frames, {S * 10} ms)")
-        log_b = self._state_log_b(a, audio_only=True)[0].reshape(T, U * S)
+        if log_b is None:
+            log_b = self._audio_log_b(a)
         N = U * S
         trans = np.full((N, N), NEG_INF)
         j = np.arange(U)[:, None] * S + np.arange(S)[None]  # (U, S) network index
         trans[j.ravel(), j.ravel()] = self._log_self.ravel()
         trans[j[:, :-1].ravel(), j[:, 1:].ravel()] = self._log_next[:, :-1].ravel()
-        lm = cfg.lm_scale * self.log_bigram_ + cfg.phone_penalty
+        lm = lm_scale * self.log_bigram_ + phone_penalty
         trans[np.ix_(j[:, -1], j[:, 0])] = self._log_next[:, -1][:, None] + lm[:U, :U]
         start = np.full(N, NEG_INF)
         start[j[:, 0]] = lm[U, :U]
         end = np.full(N, NEG_INF)
-        end[j[:, -1]] = self._log_next[:, -1] + cfg.lm_scale * self.log_bigram_[:U, U]
+        end[j[:, -1]] = self._log_next[:, -1] + lm_scale * self.log_bigram_[:U, U]
         back = np.zeros((T, N), dtype=np.int32)
         delta = start + log_b[0]
         for t in range(1, T):
@@ -625,6 +643,38 @@ class HMMIModel:
         begins = np.flatnonzero(new)
         ends = np.concatenate([begins[1:], [T]])
         return [(self.units_[path[b] // S], int(b), int(e)) for b, e in zip(begins, ends)]
+
+    def _audio_log_b(self, a: np.ndarray) -> np.ndarray:
+        """(frames, units * states) state log-likelihoods of the audio marginals."""
+        return self._state_log_b(a, audio_only=True)[0].reshape(len(a), -1)
+
+    def tune_grammar(self, validation: list[tuple[np.ndarray, list[Phone]]]) -> None:
+        """Choose the grammar scale and phone penalty of decoding by phone accuracy on held-out sentences.
+
+        ``validation``: (mfcc (frames at 100 Hz, >= n_mfcc), phones) per sentence. Sets
+        ``config.lm_scale`` and ``config.phone_penalty``; the training log gives the grid.
+        """
+        from tqdm import tqdm
+
+        Da = self.n_audio
+        data = []
+        for mf, phones in validation:
+            a = (audio_vectors(mf, n_mfcc=self.config.n_mfcc, use_deltas=self.config.deltas)
+                 - self.mean_[:Da]) / self.std_[:Da]
+            ref = [self.phone_unit_.get(lab, lab) for lab, _, _ in frame_ranges(phones, len(a))]
+            data.append((a, self._audio_log_b(a), ref))
+        grid = [(s, p) for s in LM_SCALES for p in PHONE_PENALTIES]
+        scores = {}
+        for s, p in tqdm(grid, desc="HMMI grammar scale", unit="setting", leave=False):
+            acc = [phone_scores(ref, [u for u, _, _ in self.decode(a, lm_scale=s, phone_penalty=p, log_b=lb)])
+                   for a, lb, ref in data]
+            scores[(s, p)] = tuple(np.mean(acc, axis=0))
+        best = max(grid, key=lambda k: scores[k][1])
+        self.config.lm_scale, self.config.phone_penalty = best
+        self._log("decoding on validation (phone correct / accuracy): " + ", ".join(
+            f"s={s:g} p={p:g}: {c:.2f}/{a:.2f}" for (s, p), (c, a) in scores.items()))
+        self._log(f"grammar scale {best[0]:g}, phone penalty {best[1]:g} (best phone accuracy on "
+                  f"{len(data)} validation sentences: correct {scores[best][0]:.2f}, accuracy {scores[best][1]:.2f})")
 
     def invert(self, a: np.ndarray, chains: list[tuple[list[str], int, int]]):
         """HMM inversion: the z-scored visual frames maximising the joint likelihood with audio ``a``.

@@ -13,7 +13,7 @@ from synthesis.hmmi import (
     chain_forward_backward,
     frame_ranges,
     gaussian_logpdf,
-    phone_correct,
+    phone_scores,
     visual_to_feature_rate,
     _logsumexp,
 )
@@ -137,11 +137,11 @@ def test_frame_ranges_tile_the_frames_by_phone():
     assert frame_ranges(phones, 25) == [("sil", 0, 5), ("b", 5, 12), ("aa", 12, 25)]
 
 
-def test_phone_correct_counts_substitutions_and_deletions_but_not_insertions():
-    assert phone_correct(list("abcd"), list("abcd")) == 1.0
-    assert phone_correct(list("abcd"), list("axcd")) == 0.75
-    assert phone_correct(list("abcd"), list("abd")) == 0.75
-    assert phone_correct(list("abcd"), list("abxcd")) == 1.0
+def test_phone_scores_are_htk_correct_and_accuracy():
+    assert phone_scores(list("abcd"), list("abcd")) == (1.0, 1.0)
+    assert phone_scores(list("abcd"), list("axcd")) == (0.75, 0.75)  # a substitution
+    assert phone_scores(list("abcd"), list("abd")) == (0.75, 0.75)  # a deletion
+    assert phone_scores(list("abcd"), list("abxcd")) == (1.0, 0.75)  # an insertion costs accuracy only
 
 
 # ------------------------------------------------------------------------------------------ the model
@@ -149,7 +149,7 @@ def test_decoding_a_training_utterance_finds_most_of_its_phones(model):
     mf, vis, phones = synthetic_utterances(40)[3]
     model.predict_features(mf, len(vis))
     hyp = [u for u, _, _ in model.last_inversion_["phones"]]
-    assert phone_correct([p.label for p in phones], hyp) >= 0.8
+    assert phone_scores([p.label for p in phones], hyp)[0] >= 0.8
 
 
 def test_no_inversion_iteration_lowers_the_joint_likelihood(model, held_out):
@@ -181,6 +181,16 @@ def test_oracle_mode_inverts_with_the_given_phones_and_boundaries(model, held_ou
     shifted = [Phone(p.start, p.end, phones[(i + 3) % len(phones)].label) for i, p in enumerate(phones)]
     bad = np.mean((model.predict_features(mf, len(vis), phones=shifted) - vis) ** 2)
     assert good < 0.5 * bad
+
+
+def test_the_grammar_scale_is_chosen_on_validation_sentences():
+    m = HMMIModel(HMMIConfig(n_mfcc=6, iterations=1)).fit_features(
+        synthetic_utterances(20), fps=30, validation=[(mf, ph) for mf, _, ph in synthetic_utterances(3, seed=5)],
+        progress=False)
+    from synthesis.hmmi import LM_SCALES, PHONE_PENALTIES
+
+    assert m.config.lm_scale in LM_SCALES and m.config.phone_penalty in PHONE_PENALTIES
+    assert any(line.startswith("grammar scale") for line in m.training_log_)
 
 
 def test_a_rare_phone_backs_off_to_its_broad_class_and_the_log_says_so():
