@@ -36,7 +36,7 @@ test-quick: install
 	$(PY) -m pytest -m "not slow and not browser and not postgres" $(PYTEST_ARGS)
 
 serve: install
-	$(PY) -m synthesis serve
+	$(PY) manage.py serve
 
 clean:
 	rm -rf $(VENV) build *.egg-info

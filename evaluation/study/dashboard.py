@@ -1,0 +1,149 @@
+"""Experimenter pages under /dashboard/ (staff only): studies, settings, uploads, live counts, exports."""
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+
+from django import forms
+from django.conf import settings
+from django.contrib import messages
+from django.contrib.admin.views.decorators import staff_member_required
+from django.http import Http404, HttpRequest, HttpResponse
+from django.shortcuts import get_object_or_404, redirect, render
+from django.views.decorators.http import require_GET, require_http_methods, require_POST
+
+from . import selectors, services
+from .bundles import BundleError
+from .export import RESULT_FILES, results_files
+from .models import AuditEntry, Participant, Study
+
+CONTENT_TYPES = {".csv": "text/csv; charset=utf-8", ".png": "image/png", ".svg": "image/svg+xml"}
+
+
+class CreateStudyForm(forms.Form):
+    slug = forms.SlugField(max_length=50, help_text="Lower-case letters, digits and hyphens; the study's URL /s/<slug>/.")
+    title = forms.CharField(max_length=200)
+
+
+class StudySettingsForm(forms.ModelForm):
+    class Meta:
+        model = Study
+        fields = ["title", "design", "familiarisation_trials", "completion_redirect_url", "consent_text",
+                  "instructions_text"]
+        widgets = {"consent_text": forms.Textarea(attrs={"rows": 5}),
+                   "instructions_text": forms.Textarea(attrs={"rows": 4})}
+
+
+class UploadForm(forms.Form):
+    bundle = forms.FileField(help_text="A study bundle: a zip of manifest.json and the MP4 clips it names.")
+
+
+@staff_member_required
+@require_http_methods(["GET", "POST"])
+def index(request: HttpRequest) -> HttpResponse:
+    form = CreateStudyForm(request.POST or None)
+    if request.method == "POST" and form.is_valid():
+        try:
+            study = services.study_create(slug=form.cleaned_data["slug"].lower(), title=form.cleaned_data["title"])
+        except services.InvalidInput as exc:
+            form.add_error(None, str(exc))
+        else:
+            messages.success(request, f"Study {study.slug} created. Upload a sentence set, then open it.")
+            return redirect("dashboard:study", slug=study.slug)
+    studies = Study.objects.all()
+    return render(request, "dashboard/index.html", {"studies": studies, "form": form})
+
+
+@staff_member_required
+@require_http_methods(["GET", "POST"])
+def study_detail(request: HttpRequest, slug: str) -> HttpResponse:
+    study = get_object_or_404(Study, slug=slug)
+    settings_form = StudySettingsForm(instance=study)
+    upload_form = UploadForm()
+    if request.method == "POST":
+        action = request.POST.get("action")
+        if action in ("open", "close"):
+            try:
+                services.study_set_open(study, action == "open")
+                messages.success(request, f"Study {study.slug} is now {'open' if study.is_open else 'closed'}.")
+            except services.InvalidInput as exc:
+                messages.error(request, str(exc))
+            return redirect("dashboard:study", slug=slug)
+        if action == "settings":
+            settings_form = StudySettingsForm(request.POST, instance=Study.objects.get(pk=study.pk))
+            if settings_form.is_valid():
+                services.study_update(study, **settings_form.cleaned_data)
+                messages.success(request, "Settings saved.")
+                return redirect("dashboard:study", slug=slug)
+        elif action == "upload":
+            upload_form = UploadForm(request.POST, request.FILES)
+            if upload_form.is_valid():
+                error = _import_upload(study, request.FILES["bundle"])
+                if error is None:
+                    messages.success(request, f"Sentence set {request.FILES['bundle'].name} imported.")
+                    return redirect("dashboard:study", slug=slug)
+                upload_form.add_error("bundle", error)
+        else:
+            return HttpResponse(f"unknown action {action!r}", status=400, content_type="text/plain")
+    return render(request, "dashboard/study.html", {
+        "study": study, "settings_form": settings_form, "upload_form": upload_form,
+        "sentence_sets": study.sentence_sets.all(), "summary": selectors.study_summary(study),
+        "participants": study.participants.all()[:500], "result_files": RESULT_FILES,
+        "audit": AuditEntry.objects.filter(study_slug=study.slug)[:20]})
+
+
+def _import_upload(study: Study, uploaded) -> str | None:
+    """Import an uploaded bundle; the refusal's message, or None when imported."""
+    if uploaded.size > settings.MAX_BUNDLE_BYTES:
+        return f"the bundle is {uploaded.size / 2**20:.1f} MiB, more than the limit of {settings.MAX_BUNDLE_BYTES / 2**20:.0f} MiB"
+    media = Path(settings.MEDIA_ROOT)
+    media.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".upload-", suffix=".zip", dir=media)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            for chunk in uploaded.chunks():
+                f.write(chunk)
+        services.study_import_bundle(slug=study.slug, zip_path=tmp, source_filename=uploaded.name)
+    except BundleError as exc:
+        return str(exc)
+    finally:
+        os.unlink(tmp)
+    return None
+
+
+@staff_member_required
+@require_GET
+def live(request: HttpRequest, slug: str) -> HttpResponse:
+    study = get_object_or_404(Study, slug=slug)
+    return render(request, "dashboard/_live.html", {"study": study, "summary": selectors.study_summary(study)})
+
+
+@staff_member_required
+@require_GET
+def result_file(request: HttpRequest, slug: str, name: str) -> HttpResponse:
+    study = get_object_or_404(Study, slug=slug)
+    if name == "results.zip":
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+            for fname, data in results_files(study).items():
+                z.writestr(f"{study.slug}/{fname}", data)
+        response = HttpResponse(buf.getvalue(), content_type="application/zip")
+    elif name in RESULT_FILES:
+        response = HttpResponse(results_files(study)[name], content_type=CONTENT_TYPES[Path(name).suffix])
+    else:
+        raise Http404(f"no result file {name!r}")
+    response["Content-Disposition"] = f'attachment; filename="{study.slug}-{name}"'
+    return response
+
+
+@staff_member_required
+@require_POST
+def participant_delete(request: HttpRequest, slug: str, public_id: str) -> HttpResponse:
+    participant = get_object_or_404(Participant, study__slug=slug, public_id=public_id)
+    reason = request.POST.get("reason", "").strip()[:200] or "consent withdrawn"
+    n = services.participant_delete(participant=participant, actor=request.user.get_username(), reason=reason)
+    messages.success(request, f"Participant {participant} and their {n} responses deleted; the deletion is logged.")
+    return redirect("dashboard:study", slug=slug)

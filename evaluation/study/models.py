@@ -1,0 +1,170 @@
+"""The perceptual study's data: studies, their sentence sets and clips, participants and their trials.
+
+A *trial* is one clip shown to one participant; its answer ("real" or "synthesised") lives on the trial
+row, so a participant's responses are exactly their answered trials and a second answer has nowhere
+to go. Business rules live in ``services.py`` (writes) and ``selectors.py`` (reads).
+"""
+from __future__ import annotations
+
+import secrets
+from pathlib import Path
+
+from django.conf import settings
+from django.core.validators import MaxValueValidator, MinValueValidator, RegexValidator
+from django.db import models
+
+RESPONSES = ("real", "synthesised")
+
+
+def opaque_token() -> str:
+    return secrets.token_hex(16)
+
+
+class Study(models.Model):
+    class Design(models.TextChoices):
+        ALL_CLIPS = "all", "Every clip, in a random order per participant"
+        BALANCED = "balanced", "Each sentence once, conditions by Latin square"
+
+    slug = models.SlugField(unique=True, validators=[RegexValidator(r"^[a-z0-9][a-z0-9-]*$")])
+    title = models.CharField(max_length=200)
+    is_open = models.BooleanField(default=False, help_text="Open studies take participants and responses.")
+    design = models.CharField(max_length=16, choices=Design.choices, default=Design.ALL_CLIPS)
+    familiarisation_trials = models.PositiveSmallIntegerField(
+        default=5, validators=[MaxValueValidator(50)],
+        help_text="The first responses of each participant, stored but excluded from the results.")
+    consent_text = models.TextField(default=(
+        "You will watch short videos of a talking face and decide for each whether it is a real "
+        "recording or was synthesised by a computer. It takes about 15 minutes. Taking part is "
+        "voluntary; you may stop at any time, and you may ask for your responses to be deleted. "
+        "We record your answers and response times, and nothing that identifies you."))
+    instructions_text = models.TextField(default=(
+        "Press Play to watch each video with the sound on. When it has finished, choose Real if you "
+        "think it is a recording of a real person, or Synthesised if you think a computer made it. "
+        "Each video plays once. The first few are for practice."))
+    completion_redirect_url = models.URLField(blank=True, help_text=(
+        "Optional. Where participants go when finished, e.g. a recruitment service's completion link; "
+        "{code} is replaced by their completion code."))
+    latin_square_next = models.PositiveIntegerField(default=0, editable=False)
+    created_at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        verbose_name_plural = "studies"
+        ordering = ["-created_at"]
+
+    def __str__(self) -> str:
+        return self.slug
+
+    def conditions(self) -> list[str]:
+        first = self.sentence_sets.order_by("id").first()
+        return list(first.conditions) if first else []
+
+    def real_condition(self) -> str | None:
+        first = self.sentence_sets.order_by("id").first()
+        return first.real_condition if first else None
+
+
+class SentenceSet(models.Model):
+    study = models.ForeignKey(Study, on_delete=models.CASCADE, related_name="sentence_sets")
+    name = models.CharField(max_length=200)
+    conditions = models.JSONField()  # ["GT", "SW-DNN", "HMMI"], the manifest's order
+    real_condition = models.CharField(max_length=64)
+    source_filename = models.CharField(max_length=255, blank=True)
+    imported_at = models.DateTimeField(auto_now_add=True)
+
+    def __str__(self) -> str:
+        return f"{self.study.slug}: {self.name}"
+
+
+class Sentence(models.Model):
+    sentence_set = models.ForeignKey(SentenceSet, on_delete=models.CASCADE, related_name="sentences")
+    study = models.ForeignKey(Study, on_delete=models.CASCADE, related_name="sentences")
+    key = models.CharField(max_length=100)  # the manifest's id, e.g. "test-001"
+    text = models.TextField(blank=True)
+    practice = models.BooleanField(default=False)
+    position = models.PositiveIntegerField()  # order in the study, for the figure
+
+    class Meta:
+        constraints = [models.UniqueConstraint(fields=["study", "key"], name="sentence_key_unique_in_study")]
+        ordering = ["position"]
+
+    def __str__(self) -> str:
+        return self.key
+
+
+class Clip(models.Model):
+    """One sentence in one condition; stored and served under an opaque random token."""
+
+    sentence = models.ForeignKey(Sentence, on_delete=models.CASCADE, related_name="clips")
+    condition = models.CharField(max_length=64)
+    token = models.CharField(max_length=32, unique=True, default=opaque_token, editable=False)
+    size_bytes = models.PositiveBigIntegerField()
+    duration_s = models.FloatField()
+
+    class Meta:
+        constraints = [models.UniqueConstraint(fields=["sentence", "condition"], name="one_clip_per_condition")]
+
+    def __str__(self) -> str:
+        return f"{self.sentence.key} [{self.condition}]"
+
+    @property
+    def path(self):
+        return Path(settings.MEDIA_ROOT) / "clips" / f"{self.token}.mp4"
+
+
+class Participant(models.Model):
+    study = models.ForeignKey(Study, on_delete=models.CASCADE, related_name="participants")
+    public_id = models.CharField(max_length=32, unique=True, default=opaque_token, editable=False)
+    prolific_pid = models.CharField("PROLIFIC_PID", max_length=64, blank=True, db_index=True)
+    recruitment_study_id = models.CharField("STUDY_ID", max_length=64, blank=True)
+    recruitment_session_id = models.CharField("SESSION_ID", max_length=64, blank=True)
+    seed = models.BigIntegerField()  # of this participant's trial order
+    latin_square_row = models.PositiveIntegerField(null=True, blank=True)
+    user_agent = models.CharField(max_length=300, blank=True)
+    started_at = models.DateTimeField(auto_now_add=True)
+    completed_at = models.DateTimeField(null=True, blank=True)
+    completion_code = models.CharField(max_length=16, blank=True)
+
+    class Meta:
+        constraints = [models.UniqueConstraint(
+            fields=["study", "prolific_pid"], condition=~models.Q(prolific_pid=""),
+            name="one_participant_per_recruitment_id")]
+        ordering = ["started_at"]
+
+    def __str__(self) -> str:
+        return self.prolific_pid or self.public_id[:8]
+
+
+class Trial(models.Model):
+    participant = models.ForeignKey(Participant, on_delete=models.CASCADE, related_name="trials")
+    index = models.PositiveIntegerField()  # 0-based position in this participant's order
+    clip = models.ForeignKey(Clip, on_delete=models.PROTECT, related_name="trials")
+    familiarisation = models.BooleanField(default=False)
+    presented_at = models.DateTimeField(null=True, blank=True)
+    response = models.CharField(max_length=16, blank=True, choices=[(r, r) for r in RESPONSES])
+    answered_at = models.DateTimeField(null=True, blank=True)
+    reaction_time_ms = models.PositiveIntegerField(null=True, blank=True)  # from the clip's end to the click
+    played_to_end = models.BooleanField(default=False)
+
+    class Meta:
+        constraints = [models.UniqueConstraint(fields=["participant", "index"], name="one_trial_per_index")]
+        ordering = ["participant_id", "index"]
+
+    def __str__(self) -> str:
+        return f"{self.participant} #{self.index + 1}"
+
+
+class AuditEntry(models.Model):
+    """What experimenters did that removes data (a withdrawn consent), kept after the data is gone."""
+
+    at = models.DateTimeField(auto_now_add=True)
+    actor = models.CharField(max_length=150)
+    action = models.CharField(max_length=64)
+    study_slug = models.CharField(max_length=50)
+    detail = models.TextField()
+
+    class Meta:
+        ordering = ["-at"]
+        verbose_name_plural = "audit entries"
+
+    def __str__(self) -> str:
+        return f"{self.at:%Y-%m-%d %H:%M} {self.actor} {self.action} {self.study_slug}"

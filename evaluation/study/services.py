@@ -1,0 +1,271 @@
+"""Writes of the perceptual study: importing sentence sets, starting participants, answering trials.
+
+Every function here is one transaction and checks its input; views and commands only call them. The
+rules of the paper's test live here: each participant's own random order (seed stored), the optional
+Latin-square design, familiarisation trials (flagged, never deleted), first answer wins.
+"""
+from __future__ import annotations
+
+import logging
+import random
+import re
+import secrets
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from django.conf import settings
+from django.db import transaction
+from django.db.models import Count
+from django.utils import timezone
+
+from .bundles import Bundle, BundleError, read_bundle
+from .models import RESPONSES, AuditEntry, Clip, Participant, Sentence, SentenceSet, Study, Trial
+
+log = logging.getLogger("evaluation.study")
+
+RECRUITMENT_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+MAX_REACTION_TIME_MS = 60 * 60 * 1000
+
+
+class StudyClosed(Exception):
+    """The study takes no participants or responses now."""
+
+
+class InvalidInput(ValueError):
+    """Input refused; the message says what was expected and what came."""
+
+
+# ------------------------------------------------------------------------------------------- studies
+def study_create(*, slug: str, title: str = "", is_open: bool = False) -> Study:
+    study = Study(slug=slug, title=title or slug, is_open=is_open)
+    try:
+        study.full_clean()
+    except Exception as exc:
+        raise InvalidInput(f"study {slug!r}: {'; '.join(_messages(exc))}") from None
+    study.save()
+    return study
+
+
+def study_update(study: Study, **fields) -> Study:
+    for name, value in fields.items():
+        setattr(study, name, value)
+    try:
+        study.full_clean(validate_unique=False)
+    except Exception as exc:
+        raise InvalidInput("; ".join(_messages(exc))) from None
+    if study.design == Study.Design.BALANCED and study.familiarisation_trials and study.pk and \
+            not study.sentences.filter(practice=True).exists() and study.sentences.exists():
+        log.warning("study %s: balanced design without practice sentences: its familiarisation trials "
+                    "come from the analysed sentences, so counts per clip are not exactly even", study.slug)
+    study.save()
+    return study
+
+
+def _messages(exc) -> list[str]:
+    if hasattr(exc, "message_dict"):
+        return [f"{k}: {' '.join(v)}" for k, v in exc.message_dict.items()]
+    return [str(exc)]
+
+
+def study_import_bundle(*, slug: str, zip_path: str | Path, open_study: bool = False,
+                        source_filename: str = "") -> SentenceSet:
+    """Add the sentence set in the bundle at ``zip_path`` to study ``slug``, creating the study if new.
+
+    All or nothing: a refused bundle (:class:`BundleError`) leaves the database and the media folder
+    as they were. The clips are checked and cleaned before the transaction, which only moves them.
+    """
+    media = Path(settings.MEDIA_ROOT)
+    media.mkdir(parents=True, exist_ok=True)
+    workdir = Path(tempfile.mkdtemp(prefix=".incoming-", dir=media))
+    moved: list[Path] = []
+    try:
+        bundle = read_bundle(zip_path, workdir=workdir, max_bytes=settings.MAX_BUNDLE_BYTES)
+        with transaction.atomic():
+            study = Study.objects.select_for_update().filter(slug=slug).first()
+            if study is None:
+                study = study_create(slug=slug, is_open=open_study)
+            elif open_study and not study.is_open:
+                study.is_open = True
+                study.save(update_fields=["is_open"])
+            sentence_set = _add_sentence_set(study, bundle, source_filename, moved)
+        log.info("study %s: imported %r, %d sentences", slug, bundle.name, len(bundle.sentences))
+        return sentence_set
+    except BaseException:
+        for path in moved:
+            path.unlink(missing_ok=True)
+        raise
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+
+
+def _add_sentence_set(study: Study, bundle: Bundle, source_filename: str, moved: list[Path]) -> SentenceSet:
+    earlier = study.sentence_sets.order_by("id").first()
+    if earlier is not None:
+        if list(earlier.conditions) != bundle.conditions or earlier.real_condition != bundle.real_condition:
+            raise BundleError(
+                f"study {study.slug!r} has conditions {earlier.conditions} with real condition "
+                f"{earlier.real_condition!r}; this bundle has {bundle.conditions} with {bundle.real_condition!r}")
+        clash = sorted(study.sentences.filter(key__in=[s.key for s in bundle.sentences])
+                       .values_list("key", flat=True))
+        if clash:
+            raise BundleError(f"study {study.slug!r} already has sentences {clash[:5]}")
+    sentence_set = SentenceSet.objects.create(
+        study=study, name=bundle.name, conditions=bundle.conditions,
+        real_condition=bundle.real_condition, source_filename=source_filename[:255])
+    position = study.sentences.count()
+    clips_dir = Path(settings.MEDIA_ROOT) / "clips"
+    clips_dir.mkdir(parents=True, exist_ok=True)
+    for s in bundle.sentences:
+        sentence = Sentence.objects.create(sentence_set=sentence_set, study=study, key=s.key, text=s.text,
+                                           practice=s.practice, position=position)
+        position += 1
+        for condition, bc in s.clips.items():
+            clip = Clip.objects.create(sentence=sentence, condition=condition, size_bytes=bc.size_bytes,
+                                       duration_s=bc.duration_s)
+            bc.file.replace(clip.path)
+            moved.append(clip.path)
+    return sentence_set
+
+
+def study_set_open(study: Study, is_open: bool) -> Study:
+    if is_open and not study.sentences.filter(practice=False).exists():
+        raise InvalidInput(f"study {study.slug!r} has no sentences yet; import a sentence set first")
+    study.is_open = is_open
+    study.save(update_fields=["is_open"])
+    return study
+
+
+# --------------------------------------------------------------------------------------- trial plan
+@dataclass(frozen=True)
+class PlannedSentence:
+    position: int  # fixed place in the study: the Latin square's column
+    practice: bool
+    clips: dict[str, int]  # condition -> clip id
+
+
+def plan_trials(sentences: list[PlannedSentence], *, conditions: list[str], design: str,
+                familiarisation: int, seed: int, latin_row: int | None) -> list[tuple[int, bool]]:
+    """One participant's trials in order: ``[(clip_id, is_familiarisation), ...]``.
+
+    ``design="all"``: every clip of every analysed sentence, shuffled. ``design="balanced"``: each
+    analysed sentence once, in condition ``conditions[(position + latin_row) % C]``, so that the C rows
+    of the Latin square together show every clip once. Familiarisation trials come first: drawn from
+    the practice sentences when there are any (the analysed trials then stay balanced), otherwise they
+    are the first ``familiarisation`` trials of the order, as in the paper.
+    """
+    rng = random.Random(seed)
+    main = [s for s in sentences if not s.practice]
+    practice = [s for s in sentences if s.practice]
+    if design == Study.Design.BALANCED:
+        if latin_row is None:
+            raise InvalidInput("a balanced design needs the participant's Latin-square row")
+        order = [s.clips[conditions[(s.position + latin_row) % len(conditions)]] for s in main]
+    else:
+        order = [clip for s in main for clip in s.clips.values()]
+    rng.shuffle(order)
+    if not practice:
+        return [(clip, i < familiarisation) for i, clip in enumerate(order)]
+    pool = [clip for s in practice for clip in s.clips.values()]
+    rng.shuffle(pool)
+    warmup = [pool[i % len(pool)] for i in range(familiarisation)]
+    return [(clip, True) for clip in warmup] + [(clip, False) for clip in order]
+
+
+# ---------------------------------------------------------------------------------------- participants
+def participant_start(*, study: Study, prolific_pid: str = "", recruitment_study_id: str = "",
+                      recruitment_session_id: str = "", user_agent: str = "") -> Participant:
+    """A new participant with their own trial order; the existing one for a known PROLIFIC_PID."""
+    for label, value in (("PROLIFIC_PID", prolific_pid), ("STUDY_ID", recruitment_study_id),
+                         ("SESSION_ID", recruitment_session_id)):
+        if value and not RECRUITMENT_ID.match(value):
+            raise InvalidInput(f"{label} must be 1-64 letters, digits, '_' or '-', got {value[:80]!r}")
+    with transaction.atomic():
+        # The lock orders concurrent starts, so Latin-square rows are handed out evenly.
+        study = Study.objects.select_for_update().get(pk=study.pk)
+        if not study.is_open:
+            raise StudyClosed(f"study {study.slug!r} is closed")
+        if prolific_pid:
+            existing = study.participants.filter(prolific_pid=prolific_pid).first()
+            if existing is not None:
+                return existing
+        conditions = study.conditions()
+        sentences = [PlannedSentence(s.position, s.practice, {c.condition: c.id for c in s.clips.all()})
+                     for s in study.sentences.prefetch_related("clips")]
+        if not any(not s.practice for s in sentences):
+            raise StudyClosed(f"study {study.slug!r} has no sentences")
+        row = _least_used_row(study, len(conditions)) if study.design == Study.Design.BALANCED else None
+        seed = secrets.randbits(62)
+        participant = Participant.objects.create(
+            study=study, prolific_pid=prolific_pid, recruitment_study_id=recruitment_study_id,
+            recruitment_session_id=recruitment_session_id, user_agent=user_agent[:300], seed=seed,
+            latin_square_row=row)
+        plan = plan_trials(sentences, conditions=conditions, design=study.design,
+                           familiarisation=study.familiarisation_trials, seed=seed, latin_row=row)
+        Trial.objects.bulk_create([Trial(participant=participant, index=i, clip_id=clip, familiarisation=fam)
+                                   for i, (clip, fam) in enumerate(plan)])
+    return participant
+
+
+def _least_used_row(study: Study, n_rows: int) -> int:
+    """The Latin-square row with fewest participants (withdrawn ones no longer count)."""
+    used = dict(study.participants.order_by().values_list("latin_square_row").annotate(n=Count("id")))
+    return min(range(n_rows), key=lambda r: (used.get(r, 0), r))
+
+
+def trial_present(trial: Trial) -> None:
+    """Note when a trial was first shown (a reload keeps the first time)."""
+    if trial.presented_at is None:
+        Trial.objects.filter(pk=trial.pk, presented_at__isnull=True).update(presented_at=timezone.now())
+
+
+@dataclass(frozen=True)
+class Answer:
+    trial: Trial
+    recorded: bool  # False: the trial had an answer already, which stands
+    completed: bool  # the participant has now answered every trial
+
+
+def trial_answer(*, participant: Participant, index: int, response: str, reaction_time_ms: int | None,
+                 played_to_end: bool) -> Answer:
+    """Record ``response`` for the participant's trial ``index``; a trial answered twice keeps the first."""
+    if response not in RESPONSES:
+        raise InvalidInput(f"response must be one of {list(RESPONSES)}, got {response[:40]!r}")
+    if reaction_time_ms is not None and not 0 <= reaction_time_ms <= MAX_REACTION_TIME_MS:
+        raise InvalidInput(f"reaction time must be 0 to {MAX_REACTION_TIME_MS} ms, got {reaction_time_ms}")
+    with transaction.atomic():
+        study = Study.objects.only("is_open").get(pk=participant.study_id)
+        if not study.is_open:
+            raise StudyClosed("this study is closed and takes no more responses")
+        trial = participant.trials.filter(index=index).first()
+        if trial is None:
+            raise InvalidInput(f"trial {index + 1} does not exist for this participant")
+        if not trial.response:
+            if participant.trials.filter(index__lt=index, response="").exists():
+                raise InvalidInput(f"trial {index + 1} is not the current trial")
+            now = timezone.now()
+            recorded = Trial.objects.filter(pk=trial.pk, response="").update(
+                response=response, answered_at=now, reaction_time_ms=reaction_time_ms,
+                played_to_end=played_to_end) == 1
+        else:
+            recorded = False
+        completed = not participant.trials.filter(response="").exists()
+        if completed:
+            Participant.objects.filter(pk=participant.pk, completed_at__isnull=True).update(
+                completed_at=timezone.now(), completion_code=secrets.token_hex(4).upper())
+    trial.refresh_from_db()
+    return Answer(trial, recorded, completed)
+
+
+def participant_delete(*, participant: Participant, actor: str, reason: str = "consent withdrawn") -> int:
+    """Delete a participant and all their responses (withdrawn consent), logging it; returns responses deleted."""
+    with transaction.atomic():
+        answered = participant.trials.exclude(response="").count()
+        AuditEntry.objects.create(
+            actor=actor[:150], action="delete participant", study_slug=participant.study.slug,
+            detail=f"participant {participant.public_id} ({participant.prolific_pid or 'anonymous'}) "
+                   f"deleted, {answered} responses, reason: {reason}")
+        participant.delete()
+    log.info("study %s: %s deleted participant %s (%s)", participant.study.slug, actor, participant.public_id, reason)
+    return answered

@@ -1,0 +1,200 @@
+"""Participant pages (consent, instructions, trials, completion) and the clip view with Range support.
+
+Views are thin: they read the request, call a service or selector, and render. A participant is
+known by the signed session (one entry per study) or, for recruitment services, by PROLIFIC_PID.
+"""
+from __future__ import annotations
+
+import re
+
+from django.http import FileResponse, Http404, HttpRequest, HttpResponse, StreamingHttpResponse
+from django.shortcuts import get_object_or_404, redirect, render
+from django.urls import reverse
+from django.views.decorators.cache import never_cache
+from django.views.decorators.http import require_GET, require_http_methods
+
+from . import selectors, services
+from .models import Clip, Participant, Study
+
+RECRUITMENT_PARAMS = {"PROLIFIC_PID": "prolific_pid", "STUDY_ID": "recruitment_study_id",
+                      "SESSION_ID": "recruitment_session_id"}
+
+
+def _message(request, title: str, text: str, status: int) -> HttpResponse:
+    return render(request, "study/message.html", {"title": title, "text": text}, status=status)
+
+
+def _closed(request, study: Study) -> HttpResponse:
+    return _message(request, "This study is closed",
+                    f"“{study.title}” is not taking participants or responses at the moment. Thank you for your interest.",
+                    403)
+
+
+def _session_participant(request, study: Study) -> Participant | None:
+    public_id = request.session.get("participants", {}).get(study.slug)
+    if not public_id:
+        return None
+    return Participant.objects.filter(study=study, public_id=public_id).first()
+
+
+def _remember(request, participant: Participant) -> None:
+    known = dict(request.session.get("participants", {}))
+    known[participant.study.slug] = participant.public_id
+    request.session["participants"] = known
+
+
+@never_cache
+@require_http_methods(["GET", "POST"])
+def study_entry(request: HttpRequest, slug: str) -> HttpResponse:
+    study = get_object_or_404(Study, slug=slug)
+    source = request.POST if request.method == "POST" else request.GET
+    recruitment = {field: source.get(param, "").strip() for param, field in RECRUITMENT_PARAMS.items()}
+    participant = _session_participant(request, study)
+    if participant is None and recruitment["prolific_pid"]:
+        participant = study.participants.filter(prolific_pid=recruitment["prolific_pid"]).first()
+    if participant is not None:
+        _remember(request, participant)
+        return redirect("study:done" if participant.completed_at else "study:trial", slug=slug)
+    if not study.is_open:
+        return _closed(request, study)
+    if request.method == "GET":
+        return render(request, "study/consent.html", {"study": study, "recruitment": {
+            param: recruitment[field] for param, field in RECRUITMENT_PARAMS.items() if recruitment[field]}})
+    if request.POST.get("consent") != "yes":
+        return _message(request, "Consent needed", "You can only take part after agreeing to the consent statement.", 400)
+    try:
+        participant = services.participant_start(
+            study=study, user_agent=request.headers.get("User-Agent", ""), **recruitment)
+    except services.StudyClosed:
+        return _closed(request, study)
+    except services.InvalidInput as exc:
+        return _message(request, "Cannot start the study", str(exc), 400)
+    _remember(request, participant)
+    if participant.completed_at:
+        return redirect("study:done", slug=slug)
+    return redirect("study:instructions", slug=slug)
+
+
+@never_cache
+@require_GET
+def instructions(request: HttpRequest, slug: str) -> HttpResponse:
+    study = get_object_or_404(Study, slug=slug)
+    participant = _session_participant(request, study)
+    if participant is None:
+        return redirect("study:entry", slug=slug)
+    answered, total = selectors.participant_progress(participant)
+    return render(request, "study/instructions.html", {
+        "study": study, "total": total, "answered": answered,
+        "familiarisation": participant.trials.filter(familiarisation=True).count()})
+
+
+@never_cache
+@require_http_methods(["GET", "POST"])
+def trial(request: HttpRequest, slug: str) -> HttpResponse:
+    study = get_object_or_404(Study, slug=slug)
+    participant = _session_participant(request, study)
+    if participant is None:
+        return redirect("study:entry", slug=slug)
+    if request.method == "POST":
+        return _answer(request, study, participant)
+    current = selectors.participant_current_trial(participant)
+    if current is None:
+        return redirect("study:done", slug=slug)
+    if not study.is_open:
+        return _closed(request, study)
+    services.trial_present(current)
+    answered, total = selectors.participant_progress(participant)
+    return render(request, "study/trial.html", {
+        "study": study, "trial": current, "number": current.index + 1, "total": total,
+        "percent": round(100 * answered / total) if total else 0,
+        "clip_url": reverse("study:clip", args=[current.clip.token])})
+
+
+def _answer(request: HttpRequest, study: Study, participant: Participant) -> HttpResponse:
+    try:
+        index = int(request.POST.get("index", "")) - 1
+        rt = request.POST.get("rt_ms", "")
+        reaction_time_ms = int(rt) if rt != "" else None
+    except ValueError:
+        return _message(request, "Answer not understood",
+                        f"index and rt_ms must be whole numbers, got {request.POST.get('index', '')[:20]!r} "
+                        f"and {request.POST.get('rt_ms', '')[:20]!r}", 400)
+    try:
+        answer = services.trial_answer(
+            participant=participant, index=index, response=request.POST.get("response", ""),
+            reaction_time_ms=reaction_time_ms, played_to_end=request.POST.get("played") == "1")
+    except services.StudyClosed:
+        return _closed(request, study)
+    except services.InvalidInput as exc:
+        return _message(request, "Answer not accepted", str(exc), 400)
+    return redirect("study:done" if answer.completed else "study:trial", slug=study.slug)
+
+
+@never_cache
+@require_GET
+def done(request: HttpRequest, slug: str) -> HttpResponse:
+    study = get_object_or_404(Study, slug=slug)
+    participant = _session_participant(request, study)
+    if participant is None:
+        return redirect("study:entry", slug=slug)
+    if participant.completed_at is None:
+        return redirect("study:trial", slug=slug)
+    redirect_url = study.completion_redirect_url.replace("{code}", participant.completion_code)
+    return render(request, "study/done.html", {"study": study, "participant": participant,
+                                               "redirect_url": redirect_url})
+
+
+# ---------------------------------------------------------------------------------------------- clips
+RANGE = re.compile(r"^bytes=(\d*)-(\d*)$")
+
+
+@require_GET
+def clip(request: HttpRequest, token: str) -> HttpResponse:
+    """A clip by its opaque token, with single-range ``Range: bytes=a-b`` support (206 / 416)."""
+    clip = Clip.objects.filter(token=token).first()
+    if clip is None or not clip.path.is_file():
+        raise Http404("no such clip")
+    size = clip.path.stat().st_size
+    header = request.headers.get("Range", "").strip()
+    headers = {"Accept-Ranges": "bytes", "Cache-Control": "private, max-age=3600",
+               "X-Content-Type-Options": "nosniff"}
+    match = RANGE.match(header) if header else None
+    if header and header.startswith("bytes=") and match is None:
+        match = None  # several ranges, or malformed: answer with the whole file, as RFC 9110 allows
+    if match is None or (match.group(1) == match.group(2) == ""):
+        response = FileResponse(open(clip.path, "rb"), content_type="video/mp4")
+        response["Content-Length"] = str(size)
+        for k, v in headers.items():
+            response[k] = v
+        return response
+    first, last = match.groups()
+    if first == "":  # the final N bytes
+        length = min(int(last), size)
+        start, end = size - length, size - 1
+    else:
+        start = int(first)
+        end = min(int(last), size - 1) if last else size - 1
+    if start >= size or end < start or size == 0:
+        response = HttpResponse(status=416)
+        response["Content-Range"] = f"bytes */{size}"
+        for k, v in headers.items():
+            response[k] = v
+        return response
+    response = StreamingHttpResponse(_file_range(clip.path, start, end - start + 1), status=206,
+                                     content_type="video/mp4")
+    response["Content-Length"] = str(end - start + 1)
+    response["Content-Range"] = f"bytes {start}-{end}/{size}"
+    for k, v in headers.items():
+        response[k] = v
+    return response
+
+
+def _file_range(path, start: int, length: int, block: int = 64 * 1024):
+    with open(path, "rb") as f:
+        f.seek(start)
+        while length > 0:
+            chunk = f.read(min(block, length))
+            if not chunk:
+                break
+            length -= len(chunk)
+            yield chunk

@@ -1,0 +1,109 @@
+"""Helpers of the platform tests: tiny real clips (H.264 + AAC), study bundles, fixtures, participants."""
+from __future__ import annotations
+
+import functools
+import json
+import tempfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from synthesis.media import write_mp4
+
+CONDITIONS = ["GT", "SW-DNN", "HMMI"]
+
+
+def face_frames(n: int, size: int, *, seed: int) -> list[np.ndarray]:
+    """A simple lower face (skin, lips, an opening mouth) so clips look like the study's."""
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:size, 0:size] / size
+    frames = []
+    opening = 0.04 + 0.08 * np.abs(np.sin(np.linspace(0, 3 * np.pi, n) + rng.uniform(0, 1)))
+    for k in range(n):
+        img = np.zeros((size, size, 3), np.float32)
+        img[:] = (0.93, 0.78, 0.66)
+        shade = np.clip(1.0 - 0.5 * ((xx - 0.5) ** 2 + (yy - 0.3) ** 2), 0.6, 1)[..., None]
+        img *= shade
+        lips = ((xx - 0.5) / 0.22) ** 2 + ((yy - 0.58) / (opening[k] + 0.05)) ** 2 < 1
+        mouth = ((xx - 0.5) / 0.17) ** 2 + ((yy - 0.58) / opening[k]) ** 2 < 1
+        img[lips] = (0.72, 0.36, 0.38)
+        img[mouth] = (0.25, 0.08, 0.1)
+        frames.append((img * 255).astype(np.uint8))
+    return frames
+
+
+@functools.lru_cache(maxsize=None)
+def clip_bytes(seed: int = 0, seconds: float = 0.4, size: int = 64, audio: bool = True) -> bytes:
+    """A real, playable MP4 (H.264 yuv420p + AAC), cached: the bundles reuse it for many sentences."""
+    fps, rate = 25, 16000
+    n = max(1, int(round(seconds * fps)))
+    t = np.arange(int(seconds * rate)) / rate
+    sound = (0.2 * np.sin(2 * np.pi * (180 + 40 * seed) * t)).astype(np.float32) if audio else None
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "clip.mp4"
+        write_mp4(path, face_frames(n, size, seed=seed), fps=fps, audio=sound, rate=rate if audio else None)
+        return path.read_bytes()
+
+
+def manifest_for(n_sentences: int, *, conditions=CONDITIONS, practice: int = 0, prefix: str = "s") -> dict:
+    sentences = []
+    for i in range(practice + n_sentences):
+        key = f"{prefix}-{i + 1:03d}"
+        entry = {"id": key, "text": f"Sentence number {i + 1}.",
+                 "clips": {c: f"clips/{key}-{c}.mp4" for c in conditions}}
+        if i < practice:
+            entry["practice"] = True
+        sentences.append(entry)
+    return {"format": 1, "name": f"test set {prefix}", "conditions": list(conditions), "real_condition": conditions[0],
+            "sentences": sentences}
+
+
+def write_bundle(path: Path, manifest, *, files: dict[str, bytes] | None = None, clip: bytes | None = None,
+                 seconds: float = 0.4, size: int = 64) -> Path:
+    """A zip of ``manifest`` (a dict, or raw bytes) and, unless ``files`` says otherwise, a clip per entry."""
+    path = Path(path)
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("manifest.json", manifest if isinstance(manifest, bytes) else json.dumps(manifest, indent=1))
+        if files is None:
+            files = {}
+            for s in manifest["sentences"]:
+                for j, member in enumerate(s["clips"].values()):
+                    files[member] = clip if clip is not None else clip_bytes(j, seconds, size)
+        for name, data in files.items():
+            z.writestr(name, data)
+    return path
+
+
+@pytest.fixture
+def media_root(settings, tmp_path) -> Path:
+    settings.MEDIA_ROOT = tmp_path / "media"
+    return settings.MEDIA_ROOT
+
+
+@pytest.fixture
+def make_study(media_root, tmp_path):
+    """make_study(slug, n_sentences, practice=0, design="all", familiarisation=5) -> Study, imported and open."""
+    from evaluation.study.models import Study
+    from evaluation.study.services import study_import_bundle, study_update
+
+    def make(slug="demo", n_sentences=4, *, practice=0, design="all", familiarisation=5, conditions=CONDITIONS):
+        bundle = write_bundle(tmp_path / f"{slug}.zip", manifest_for(n_sentences, practice=practice,
+                                                                      conditions=conditions, prefix=slug))
+        study_import_bundle(slug=slug, zip_path=bundle, open_study=True)
+        study = Study.objects.get(slug=slug)
+        return study_update(study, design=design, familiarisation_trials=familiarisation)
+
+    return make
+
+
+def answer_all(participant, choose=lambda trial: "real", *, rt=500):
+    """Answer every trial of ``participant`` through the service; returns the last Answer."""
+    from evaluation.study.services import trial_answer
+
+    answer = None
+    for trial in participant.trials.select_related("clip").order_by("index"):
+        answer = trial_answer(participant=participant, index=trial.index, response=choose(trial),
+                              reaction_time_ms=rt, played_to_end=True)
+    return answer
