@@ -111,8 +111,9 @@ def fit(
     train, val : list of Recording with ``visual`` set; ``speech`` picks the training samples
     checkpoint : path or None; written after every epoch, and resumed from when it exists and was made
         with the same configuration and data
-    progress : callable or None; called after every epoch (and once on resuming) with a dict of
-        ``epoch`` (done, 1-based), ``epochs``, ``train_mse``, ``val_mse``, ``best_val_mse``, ``best_epoch``
+    progress : callable or None; called once before the first epoch (with ``start`` True and the epochs
+        already done, more than 0 when resumed) and after every epoch, with a dict of ``epoch`` (done),
+        ``epochs``, ``train_mse``, ``val_mse``, ``best_val_mse``, ``best_epoch``
     """
     if not train:
         raise TrainError("no training recordings")
@@ -154,18 +155,18 @@ def fit(
         net.load_state_dict(ckpt["net"])
         opt.load_state_dict(ckpt["opt"])
         state = {k: ckpt[k] for k in state}
-        if progress and state["history"]:
-            progress({**state["history"][-1], "epochs": train_config.epochs, **_best(state)})
 
     # The frames live on the device once; mini-batches are gathered there by index.
     audio = torch.from_numpy(train_data.audio).to(device)
     visual = torch.from_numpy(train_data.visual).to(device)
     audio_index = torch.from_numpy(train_data.audio_index).to(device)
     visual_index = torch.from_numpy(train_data.visual_index).to(device)
-    loss_fn = nn.MSELoss()
     bs = train_config.batch_size
     n = len(train_data)
 
+    if progress:
+        last = state["history"][-1] if state["history"] else {"train_mse": None, "val_mse": None}
+        progress({**last, "epoch": state["epoch"], "epochs": train_config.epochs, "start": True, **_best(state)})
     while state["epoch"] < train_config.epochs:
         if train_config.patience and state["epoch"] - state["best_epoch"] >= train_config.patience:
             break
@@ -173,21 +174,7 @@ def fit(
         t0 = time.perf_counter()
         order = torch.from_numpy(np.random.default_rng([train_config.seed, epoch]).permutation(n)).to(device)
         torch.manual_seed(train_config.seed * 1_000_003 + epoch)
-        net.train()
-        total, seen = torch.zeros((), device=device), 0
-        for i in range(0, n - 1, bs):
-            rows = order[i:i + bs]
-            if len(rows) < 2:  # batch norm needs two samples
-                continue
-            x = audio[audio_index[rows]].reshape(len(rows), -1)  # (batch, audio_window * n_mfcc)
-            y = visual[visual_index[rows]].reshape(len(rows), -1)  # (batch, visual_window * dims)
-            loss = loss_fn(net(x), y)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            total += loss.detach() * len(rows)
-            seen += len(rows)
-        train_mse = float(total) / seen
+        train_mse = train_epoch(net, opt, audio, visual, audio_index, visual_index, order, bs)
         if not np.isfinite(train_mse):
             raise TrainError(f"epoch {epoch}: the training loss diverged ({train_mse}); lower the learning rate")
         val_mse = validation_mse(net, val_data)
@@ -209,6 +196,32 @@ def fit(
     best.load_state_dict(state["best_state"])
     best.eval()
     return TrainResult(best, norm, state["best_epoch"], state["best_val_mse"], state["history"])
+
+
+def train_epoch(net: SWDNN, opt: torch.optim.Optimizer, audio: torch.Tensor, visual: torch.Tensor,
+                audio_index: torch.Tensor, visual_index: torch.Tensor, order: torch.Tensor,
+                batch_size: int) -> float:
+    """One pass over the samples in ``order``, mini-batches gathered by index; the mean training MSE.
+
+    ``audio`` (frames, n_mfcc) and ``visual`` (frames, dims) are z-scored frames; ``audio_index``
+    (samples, audio_window) and ``visual_index`` (samples, visual_window) index into them.
+    """
+    net.train()
+    loss_fn = nn.MSELoss()
+    total, seen = torch.zeros((), device=audio.device), 0
+    for i in range(0, len(order), batch_size):
+        rows = order[i:i + batch_size]
+        if len(rows) < 2:  # batch normalisation needs two samples
+            continue
+        x = audio[audio_index[rows]].reshape(len(rows), -1)  # (batch, audio_window * n_mfcc)
+        y = visual[visual_index[rows]].reshape(len(rows), -1)  # (batch, visual_window * dims)
+        loss = loss_fn(net(x), y)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        total += loss.detach() * len(rows)
+        seen += len(rows)
+    return float(total) / max(seen, 1)
 
 
 def _best(state: dict) -> dict:

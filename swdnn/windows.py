@@ -90,8 +90,8 @@ def visual_window_indices(n_frames: int, *, visual_window: int) -> np.ndarray:
 
 
 def speech_frames(start_s: float, end_s: float, *, n_frames: int, fps: float) -> np.ndarray:
-    """The video frames that contain speech: frame ``k`` covers ``[k/fps, (k+1)/fps)`` and is kept when
-    that interval overlaps ``[start_s, end_s)`` (the first to the last non-silence phone).
+    """The video frames that contain speech: those whose time ``k / fps`` lies in ``[start_s, end_s)``,
+    the span from the start of the first to the end of the last non-silence phone.
 
     Returns
     -------
@@ -99,9 +99,8 @@ def speech_frames(start_s: float, end_s: float, *, n_frames: int, fps: float) ->
     """
     if end_s <= start_s:
         raise WindowError(f"speech span [{start_s}, {end_s}) s is empty")
-    first = max(int(np.floor(start_s * fps + 1e-9)), 0)
-    last = min(int(np.ceil(end_s * fps - 1e-9)), n_frames)  # exclusive
-    return np.arange(first, last, dtype=np.int64)
+    t = np.arange(n_frames) / fps
+    return np.flatnonzero((t >= start_s) & (t < end_s))
 
 
 def overlap_average(windows: np.ndarray) -> np.ndarray:

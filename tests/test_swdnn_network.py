@@ -100,6 +100,7 @@ def test_a_resumed_run_equals_an_uninterrupted_one(tmp_path):
     seen = []
     resumed = fit(SMALL, train, val, cfg, device="cpu", checkpoint=ckpt, progress=seen.append)
     assert [h["epoch"] for h in seen] == [2, 3, 4]  # the resumed state first, then the new epochs
+    assert seen[0]["start"] and seen[0]["val_mse"] == pytest.approx(straight.history[1]["val_mse"])
     assert [h["val_mse"] for h in resumed.history] == pytest.approx([h["val_mse"] for h in straight.history])
     for a, b in zip(straight.net.state_dict().values(), resumed.net.state_dict().values()):
         assert torch.allclose(a.float(), b.float())

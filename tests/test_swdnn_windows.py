@@ -35,10 +35,10 @@ def test_visual_window_is_centred_with_edges_repeated():
         visual_window_indices(4, visual_window=4)
 
 
-def test_speech_frames_are_those_overlapping_the_speech_span():
-    # 30 fps: frame k covers [k/30, (k+1)/30); speech 0.1 .. 0.2 s -> frames 3, 4, 5
+def test_speech_frames_are_those_whose_time_lies_in_the_speech_span():
+    # 30 fps: t_k = 0, 33.3, 66.7, 100, ... ms; speech 0.1 .. 0.2 s -> frames 3, 4, 5 (t = 0.2 is out)
     assert speech_frames(0.1, 0.2, n_frames=30, fps=30).tolist() == [3, 4, 5]
-    assert speech_frames(0.11, 0.19, n_frames=30, fps=30).tolist() == [3, 4, 5]
+    assert speech_frames(0.11, 0.21, n_frames=30, fps=30).tolist() == [4, 5, 6]
     assert speech_frames(0.0, 5.0, n_frames=4, fps=30).tolist() == [0, 1, 2, 3]
     with pytest.raises(WindowError, match="empty"):
         speech_frames(0.2, 0.2, n_frames=30, fps=30)

@@ -1,0 +1,272 @@
+"""The SW-DNN behind the shared model interface: a corpus read into arrays for :mod:`swdnn`, prediction
+from any audio file, streaming from audio chunks, one self-contained model file, and the ``train swdnn``
+and ``bench swdnn`` commands.
+
+A model file (``torch.save`` of plain values and tensors, loadable with ``weights_only=True``) holds the
+network configuration and weights, the MFCC front-end settings, the z-scoring statistics, the hash of
+the ``aam.npz`` it was trained for, and the training history.
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import asdict, replace
+from math import gcd
+from pathlib import Path
+
+import numpy as np
+
+from swdnn.network import SWDNN, Normaliser, SWDNNConfig, predict
+from swdnn.stream import StreamingPredictor, lookahead_ms
+from swdnn.train import TrainConfig, default_device, fit
+from swdnn.windows import Recording, speech_frames
+
+from .corpus import Corpus, CorpusError, speech_span
+from .media import frame_count, mono
+
+KIND = "swdnn"
+FILE_FORMAT = 1
+PAPER_MS_PER_PREDICTION = 0.1  # Taylor et al. 2016, section 4: about 0.1 ms per prediction on a GPU
+
+
+class SWDNNError(ValueError):
+    """Audio or settings the SW-DNN cannot use; the message says what was expected and what came."""
+
+
+# ------------------------------------------------------------------------------------------ corpus
+def corpus_frontend(corpus: Corpus):
+    """The MFCC front end the corpus's ``mfcc.npy`` files were made with (the default when unrecorded)."""
+    from .audio_features import FrontEnd
+
+    fe = (corpus.meta.get("features") or {}).get("frontend")
+    return FrontEnd.from_dict(fe) if fe else FrontEnd()
+
+
+def corpus_recordings(corpus: Corpus, split: str, *, n_mfcc: int) -> list[Recording]:
+    """The utterances of one split as :class:`swdnn.windows.Recording` (first ``n_mfcc`` cepstra, AAM
+    parameters at video rate, the speech frames from ``phones.lab``)."""
+    recs = []
+    for utt in corpus.ids(split):
+        for name in ("mfcc.npy", "visual.npy", "phones.lab"):
+            if not corpus.path(utt, name).is_file():
+                raise CorpusError(f"{corpus.path(utt, name)}: missing (run `python -m synthesis features "
+                                  f"{corpus.root}` first)")
+        mfcc, visual = corpus.mfcc(utt), corpus.visual(utt)
+        if mfcc.ndim != 2 or mfcc.shape[1] < n_mfcc:
+            raise CorpusError(f"{corpus.path(utt, 'mfcc.npy')}: shape {mfcc.shape}, needs at least {n_mfcc} cepstra")
+        start, end = speech_span(corpus.phones(utt))
+        recs.append(Recording(mfcc=np.ascontiguousarray(mfcc[:, :n_mfcc], dtype=np.float32), n_frames=len(visual),
+                              visual=visual.astype(np.float32),
+                              speech=speech_frames(start, end, n_frames=len(visual), fps=corpus.fps)))
+    return recs
+
+
+# --------------------------------------------------------------------------------------------- model
+class SWDNNModel:
+    """The sliding-window DNN (kind ``"swdnn"``).
+
+    The constructor stores its arguments; :meth:`fit` sets ``visual_dims`` and ``fps`` from the corpus.
+    Learned state: ``net_`` (:class:`swdnn.network.SWDNN`), ``normaliser_``, ``history_`` (per epoch),
+    ``best_epoch_``, ``best_val_mse_`` (z-scored units).
+    """
+
+    kind = KIND
+
+    def __init__(self, config: SWDNNConfig | None = None, train_config: TrainConfig | None = None, *,
+                 frontend=None, device: str | None = None):
+        self.config = config or SWDNNConfig()
+        self.train_config = train_config or TrainConfig()
+        self.frontend = frontend  # audio_features.FrontEnd; the corpus's when None
+        self.device = device
+        self.fps = self.config.fps
+        self.aam_hash = ""
+
+    def fit(self, corpus: Corpus, *, checkpoint: str | os.PathLike | None = None, progress=None) -> "SWDNNModel":
+        """Train on the corpus's training split, keeping the epoch with the lowest validation MSE."""
+        from .aam import aam_hash
+
+        if not corpus.aam_path.is_file():
+            raise CorpusError(f"{corpus.aam_path}: missing (run `python -m synthesis features {corpus.root}` first)")
+        self.frontend = self.frontend or corpus_frontend(corpus)
+        self.aam_hash = aam_hash(corpus.aam_path)
+        train = corpus_recordings(corpus, "train", n_mfcc=self.config.n_mfcc)
+        val = corpus_recordings(corpus, "val", n_mfcc=self.config.n_mfcc)
+        if not train:
+            raise CorpusError(f"{corpus.root}: the training split is empty")
+        if not val:
+            raise CorpusError(f"{corpus.root}: the validation split is empty (the best epoch is chosen on it)")
+        self.config = replace(self.config, visual_dims=train[0].visual.shape[1], fps=corpus.fps)
+        self.fps = corpus.fps
+        result = fit(self.config, train, val, self.train_config, device=self.device or default_device(),
+                     checkpoint=checkpoint, progress=progress)
+        self.net_, self.normaliser_ = result.net.cpu().eval(), result.normaliser
+        self.history_, self.best_epoch_, self.best_val_mse_ = result.history, result.best_epoch, result.best_val_mse
+        return self
+
+    def features(self, audio: np.ndarray, rate: int) -> tuple[np.ndarray, int]:
+        """(MFCC frames (n, n_mfcc) raw, video frames) of an audio array, refusing audio too short."""
+        from .audio_features import mfcc
+
+        samples = np.asarray(audio)
+        if samples.ndim == 2 and samples.shape[1] > 2:
+            raise SWDNNError(f"audio must be mono or stereo, got {samples.shape[1]} channels")
+        samples = mono(samples)
+        duration = len(samples) / rate
+        n_frames = frame_count(duration, self.fps)
+        if duration < 1 / self.fps or n_frames < 1:
+            raise SWDNNError(f"audio of {duration:.3f} s is too short: the SW-DNN needs at least one video frame "
+                             f"({1 / self.fps:.3f} s at {self.fps} fps)")
+        return mfcc(samples, rate, frontend=self.frontend)[:, :self.config.n_mfcc], n_frames
+
+    def predict(self, audio: np.ndarray, rate: int) -> np.ndarray:
+        """AAM parameters, (media.frame_count(len(audio) / rate, fps), visual_dims), raw units.
+
+        Parameters
+        ----------
+        audio : np.ndarray [shape=(n,) or (n, 2)], float in [-1, 1], any rate
+        rate : int, Hz
+        """
+        mf, n_frames = self.features(audio, rate)
+        return predict(self.net_, self.normaliser_, mf, n_frames)
+
+    def stream(self, rate: int, *, z_scored: bool = False) -> "AudioStream":
+        """A streaming predictor for audio at ``rate`` Hz fed in chunks."""
+        return AudioStream(self, rate, z_scored=z_scored)
+
+    # ------------------------------------------------------------------------------------------ files
+    def state_dict(self) -> dict:
+        return {
+            "kind": KIND, "format": FILE_FORMAT, "config": self.config.to_dict(),
+            "train_config": asdict(self.train_config), "frontend": self.frontend.to_dict(),
+            "normaliser": self.normaliser_.to_dict(),
+            "state": {k: v.detach().cpu() for k, v in self.net_.state_dict().items()},
+            "fps": self.fps, "aam_hash": self.aam_hash, "history": list(self.history_),
+            "best_epoch": self.best_epoch_, "best_val_mse": self.best_val_mse_,
+        }
+
+    def save(self, path: str | os.PathLike) -> None:
+        import torch
+
+        from .media import atomic_path
+
+        with atomic_path(path) as tmp:
+            torch.save(self.state_dict(), tmp)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "SWDNNModel":
+        from .audio_features import FrontEnd
+        from .models import ModelError, read_model_file
+
+        state = read_model_file(path)
+        if state["kind"] != KIND:
+            raise ModelError(f"{path}: a {state['kind']!r} model, not {KIND!r}")
+        if state.get("format") != FILE_FORMAT:
+            raise ModelError(f"{path}: SW-DNN file format {state.get('format')!r}, this code reads {FILE_FORMAT}")
+        model = cls(SWDNNConfig(**state["config"]), TrainConfig(**state["train_config"]),
+                    frontend=FrontEnd.from_dict(state["frontend"]))
+        model.net_ = SWDNN(model.config)
+        model.net_.load_state_dict(state["state"])
+        model.net_.eval()
+        model.normaliser_ = Normaliser.from_dict(state["normaliser"])
+        model.fps, model.aam_hash = int(state["fps"]), str(state["aam_hash"])
+        model.history_, model.best_epoch_ = list(state["history"]), int(state["best_epoch"])
+        model.best_val_mse_ = float(state["best_val_mse"])
+        return model
+
+
+# ----------------------------------------------------------------------------------------- streaming
+class StreamingMFCC:
+    """MFCC frames of audio arriving in chunks, each returned once no later audio can change it.
+
+    Frame ``i`` is computed by :func:`synthesis.audio_features.mfcc` on a stretch of the audio that
+    starts far enough before its window for the resampler's filter and the pre-emphasis, at a sample
+    where the resampler's phase and the 10 ms frame grid line up with the whole recording's, so it
+    equals the offline frame (to float rounding).
+    """
+
+    def __init__(self, rate: int, frontend):
+        if not rate or rate <= 0:
+            raise SWDNNError(f"rate={rate!r} must be positive")
+        self.rate, self.fe = int(rate), frontend
+        g = gcd(self.rate, frontend.rate)
+        self.up, self.down = frontend.rate // g, self.rate // g
+        # resample_poly's filter reaches 10 * max(up, down) upsampled samples each side: this many inputs
+        self.margin = 0 if self.up == self.down else int(np.ceil(10 * max(self.up, self.down) / self.up)) + 2
+        self.step = self.down * frontend.hop // gcd(self.up, frontend.hop)  # aligned start points, input samples
+        self._buf = np.empty(0, dtype=np.float32)
+        self._base = 0  # input sample index of _buf[0]
+        self.received = 0  # input samples so far
+        self.emitted = 0  # MFCC frames returned so far
+
+    def _in_samples(self, r: float) -> float:
+        """Resampled sample index -> input sample index."""
+        return r * self.down / self.up
+
+    def _compute(self, first: int, upto: int | None) -> np.ndarray:
+        from .audio_features import mfcc
+
+        hop, L = self.fe.hop, self.fe.frame_len
+        lo = int(np.floor(self._in_samples(first * hop - L // 2 - 1))) - self.margin
+        s0 = max(0, (lo // self.step) * self.step)
+        s0 = max(s0, self._base)
+        seg = self._buf[s0 - self._base:]
+        offset = (s0 * self.up // self.down) // hop  # frames before the segment's start
+        mf = mfcc(seg, self.rate, frontend=self.fe)
+        end = len(mf) + offset if upto is None else upto
+        self._buf, self._base = self._buf[s0 - self._base:], s0  # nothing before s0 is needed again
+        return mf[first - offset:end - offset]
+
+    def push(self, samples: np.ndarray) -> np.ndarray:
+        """Next chunk, (n,) or (n, 2); returns the MFCC frames now final, (m, n_ceps)."""
+        x = mono(np.asarray(samples)).astype(np.float32)
+        self._buf = np.concatenate([self._buf, x])
+        self.received += len(x)
+        hop, L = self.fe.hop, self.fe.frame_len
+        # frame i is final when input reaches past its window's last resampled sample plus the filter
+        ready = int(np.floor(((self._buf_end_r()) - (L - L // 2)) / hop)) + 1
+        if ready <= self.emitted:
+            return np.empty((0, self.fe.n_ceps), dtype=np.float32)
+        out = self._compute(self.emitted, ready)
+        self.emitted = ready
+        return out
+
+    def _buf_end_r(self) -> float:
+        """The last resampled sample index no later input can change, plus one."""
+        return (self.received - self.margin) * self.up / self.down
+
+    def finish(self) -> np.ndarray:
+        """The remaining frames, up to ``n_mfcc_frames(duration)``."""
+        from .audio_features import n_mfcc_frames
+
+        total = n_mfcc_frames(self.received / self.rate, self.fe)
+        if total <= self.emitted:
+            return np.empty((0, self.fe.n_ceps), dtype=np.float32)
+        out = self._compute(self.emitted, None)
+        self.emitted = total
+        return out
+
+
+class AudioStream:
+    """Audio chunks in, final visual frames out (raw AAM units, or z-scored): the SW-DNN in streaming use."""
+
+    def __init__(self, model: SWDNNModel, rate: int, *, z_scored: bool = False):
+        self.model, self.rate = model, int(rate)
+        self.mfcc = StreamingMFCC(rate, model.frontend)
+        self.predictor = StreamingPredictor(model.net_, model.normaliser_, z_scored=z_scored)
+
+    def push(self, samples: np.ndarray) -> np.ndarray:
+        """Next chunk of audio, (n,) or (n, 2); returns the visual frames now final, (m, dims)."""
+        return self.predictor.push(self.mfcc.push(samples)[:, :self.model.config.n_mfcc])
+
+    def finish(self) -> np.ndarray:
+        """End of the audio: the remaining visual frames."""
+        n_frames = frame_count(self.mfcc.received / self.rate, self.model.fps)
+        last = self.predictor.push(self.mfcc.finish()[:, :self.model.config.n_mfcc])
+        return np.concatenate([last, self.predictor.finish(n_frames)])
+
+    def lookahead_ms(self) -> float:
+        """Audio past a frame's time needed before it is emitted, ms: the windows plus half an MFCC
+        analysis window (chunking and compute come on top)."""
+        cfg = self.model.config
+        return (lookahead_ms(audio_window=cfg.audio_window, visual_window=cfg.visual_window, fps=cfg.fps,
+                             mfcc_rate=cfg.mfcc_rate) + self.model.frontend.frame_ms / 2)
