@@ -129,6 +129,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("corpus", metavar="CORPUS", nargs="?", default=None,
                    help="a corpus with features (default: a small one built in a temporary folder)")
     p = _cmd(bsub, "swdnn", "synthesis.swdnn_model:cmd_bench", "SW-DNN prediction (batched, streaming) and training speed")
+    p = _cmd(bsub, "hmmi", "synthesis.hmmi:cmd_bench",
+             "HMMI on a split, transcript-free and with oracle labels: MSE, correlation, iterations, speed, Figure 3")
+    p.add_argument("corpus", metavar="CORPUS")
+    p.add_argument("model", metavar="MODEL")
+    p.add_argument("--out", required=True, metavar="DIR", help="hmmi_benchmark.json and figure3.png go here")
+    p.add_argument("--split", default="test", choices=["train", "val", "test"])
+    p.add_argument("--figure-sentence", default=None, metavar="UTT", help="the sentence of Figure 3 (default: the split's first)")
 
     # ---- evaluation and the study ------------------------------------------------------------------------
     p = _cmd(sub, "evaluate", "synthesis.evaluate:cmd_evaluate",
