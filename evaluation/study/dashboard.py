@@ -29,6 +29,9 @@ class CreateStudyForm(forms.Form):
 
 
 class StudySettingsForm(forms.ModelForm):
+    completion_redirect_url = forms.URLField(required=False, assume_scheme="https", label="Completion redirect URL",
+                                             help_text=Study._meta.get_field("completion_redirect_url").help_text)
+
     class Meta:
         model = Study
         fields = ["title", "design", "familiarisation_trials", "completion_redirect_url", "consent_text",

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import re
 
-from django.http import FileResponse, Http404, HttpRequest, HttpResponse, StreamingHttpResponse
+from django.http import Http404, HttpRequest, HttpResponse, StreamingHttpResponse
 from django.shortcuts import get_object_or_404, redirect, render
 from django.urls import reverse
 from django.views.decorators.cache import never_cache
@@ -162,7 +162,7 @@ def clip(request: HttpRequest, token: str) -> HttpResponse:
     if header and header.startswith("bytes=") and match is None:
         match = None  # several ranges, or malformed: answer with the whole file, as RFC 9110 allows
     if match is None or (match.group(1) == match.group(2) == ""):
-        response = FileResponse(open(clip.path, "rb"), content_type="video/mp4")
+        response = StreamingHttpResponse(_file_range(clip.path, 0, size), content_type="video/mp4")
         response["Content-Length"] = str(size)
         for k, v in headers.items():
             response[k] = v
