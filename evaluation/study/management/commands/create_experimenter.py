@@ -2,11 +2,12 @@ import os
 import secrets
 
 from django.contrib.auth import get_user_model
+from django.contrib.auth.models import Permission
 from django.core.management.base import BaseCommand, CommandError
 
 
 class Command(BaseCommand):
-    help = ("Create or update a staff account for the dashboard; the password comes from EXPERIMENTER_PASSWORD "
+    help = ("Create or update a staff account for the dashboard and the study's models in the admin; the password comes from EXPERIMENTER_PASSWORD "
             "if set, otherwise one is generated and printed once.")
 
     def add_arguments(self, parser):
@@ -24,6 +25,8 @@ class Command(BaseCommand):
         user.is_active = True
         user.set_password(password)
         user.save()
+        # every model of the study in the admin, nothing of the site's own accounts
+        user.user_permissions.set(Permission.objects.filter(content_type__app_label="study"))
         self.stdout.write(f"{'created' if created else 'updated'} experimenter {username!r} (staff); "
                           "log in at /dashboard/")
         if generated:

@@ -1,0 +1,97 @@
+"""Experimenters' pages: staff only; create, upload, settings, open and close, downloads, deletion logged."""
+from __future__ import annotations
+
+import csv
+import io
+
+import pytest
+from django.contrib.auth import get_user_model
+from django.core.management import call_command
+
+from evaluation.study import services
+from evaluation.study.models import AuditEntry, Participant, Study, Trial
+from platform_helpers import answer_all, make_study, manifest_for, media_root, write_bundle  # noqa: F401
+
+pytestmark = pytest.mark.django_db
+
+
+@pytest.fixture
+def staff(client):
+    user = get_user_model().objects.create_user("experimenter", password="pw", is_staff=True)
+    client.force_login(user)
+    return client
+
+
+def test_it_is_for_staff_only(client, make_study):
+    make_study("private", 1)
+    assert client.get("/dashboard/").url.startswith("/admin/login/")
+    get_user_model().objects.create_user("someone", password="pw")
+    client.login(username="someone", password="pw")
+    assert client.get("/dashboard/private/results/responses.csv").status_code == 302
+
+
+def test_an_experimenter_creates_uploads_configures_and_opens_a_study(staff, tmp_path, media_root):
+    reply = staff.post("/dashboard/", {"slug": "pilot", "title": "Pilot study"})
+    assert reply.url == "/dashboard/pilot/"
+    assert "has no sentences yet" in staff.post("/dashboard/pilot/", {"action": "open"}, follow=True).content.decode()
+    bundle = write_bundle(tmp_path / "set.zip", manifest_for(3))
+    with open(bundle, "rb") as f:
+        reply = staff.post("/dashboard/pilot/", {"action": "upload", "bundle": f}, follow=True)
+    assert "Sentence set set.zip imported" in reply.content.decode()
+    reply = staff.post("/dashboard/pilot/", {
+        "action": "settings", "title": "Pilot", "design": "balanced", "familiarisation_trials": 2,
+        "completion_redirect_url": "https://app.prolific.com/submissions/complete?cc={code}",
+        "consent_text": "Agree?", "instructions_text": "Watch."})
+    assert reply.status_code == 302
+    staff.post("/dashboard/pilot/", {"action": "open"})
+    study = Study.objects.get(slug="pilot")
+    assert study.is_open and study.design == "balanced" and study.familiarisation_trials == 2
+    assert study.sentences.count() == 3
+    page = staff.get("/dashboard/pilot/").content.decode()
+    assert "s-003" in page and "/s/pilot/" in page
+
+
+def test_a_refused_upload_shows_why(staff, tmp_path, media_root):
+    staff.post("/dashboard/", {"slug": "pilot", "title": "Pilot"})
+    bad = manifest_for(2) | {"real_condition": "nope"}
+    with open(write_bundle(tmp_path / "bad.zip", bad), "rb") as f:
+        reply = staff.post("/dashboard/pilot/", {"action": "upload", "bundle": f})
+    assert reply.status_code == 200
+    assert "real_condition &#x27;nope&#x27; is not one of the conditions" in reply.content.decode()
+    assert Study.objects.get(slug="pilot").sentences.count() == 0
+
+
+def test_downloads_and_live_counts(staff, make_study):
+    study = make_study("done", 2, familiarisation=1)
+    answer_all(services.participant_start(study=study))
+    reply = staff.get("/dashboard/done/results/responses.csv")
+    assert reply["Content-Disposition"] == 'attachment; filename="done-responses.csv"'
+    rows = list(csv.DictReader(io.StringIO(reply.content.decode())))
+    assert len(rows) == 6 and sum(r["familiarisation"] == "1" for r in rows) == 1
+    assert staff.get("/dashboard/done/results/figure2.png").content[:4] == b"\x89PNG"
+    assert staff.get("/dashboard/done/results/results.zip")["Content-Type"] == "application/zip"
+    assert staff.get("/dashboard/done/results/secrets.txt").status_code == 404
+    live = staff.get("/dashboard/done/live/").content.decode()
+    assert "<strong>1</strong> finished" in live and "<strong>5</strong> analysed" in live
+
+
+def test_deleting_a_participant_on_request_removes_their_data_and_is_logged(staff, make_study):
+    study = make_study("withdraw", 2)
+    keep, leave = services.participant_start(study=study), services.participant_start(study=study, prolific_pid="xyz")
+    answer_all(keep)
+    answer_all(leave)
+    staff.post(f"/dashboard/withdraw/participants/{leave.public_id}/delete/", {"reason": "consent withdrawn"})
+    assert list(Participant.objects.all()) == [keep]
+    assert Trial.objects.filter(participant_id=leave.pk).count() == 0
+    entry = AuditEntry.objects.get()
+    assert entry.actor == "experimenter" and leave.public_id in entry.detail and "6 responses" in entry.detail
+    assert staff.get(f"/dashboard/withdraw/participants/{keep.public_id}/delete/").status_code == 405
+
+
+def test_the_admin_covers_every_model(client, monkeypatch):
+    monkeypatch.setenv("EXPERIMENTER_PASSWORD", "pw")
+    call_command("create_experimenter", "ada")
+    client.login(username="ada", password="pw")
+    for model in ("study", "sentenceset", "sentence", "clip", "participant", "trial", "auditentry"):
+        assert client.get(f"/admin/study/{model}/").status_code == 200, model
+    assert client.get("/admin/auth/user/").status_code == 403
