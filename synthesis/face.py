@@ -124,6 +124,7 @@ class Geometry:
     lower_teeth_y: float  # top edge of the lower teeth
     teeth_half_width: float
     tongue: tuple[float, float, float, float]  # centre x, centre y, radius x, radius y
+    gap: float  # inner-lip opening at the midline, px
     landmarks: np.ndarray  # (34, 2)
 
 
@@ -186,7 +187,7 @@ def geometry(ld: float, lp: float, ja: float, ttx: float, tty: float, *, n_curve
         [[CX - hwi, y0]], iu_l, [[CX + hwi, y0]], il_l,
         jaw, nose,
     ]).astype(np.float32)
-    return Geometry(ou, ol, iu, il, jaw, upper_teeth_y, lower_teeth_y, 0.62 * hw, tongue, landmarks)
+    return Geometry(ou, ol, iu, il, jaw, upper_teeth_y, lower_teeth_y, 0.62 * hw, tongue, gap, landmarks)
 
 
 def landmarks_for(params: FaceParams) -> np.ndarray:
@@ -259,15 +260,19 @@ class Renderer:
         layer[:] = CAVITY.astype(np.uint8)
         off = np.array([x0, y0], float)
         cx = g.tongue[0] - x0
-        self._ellipse(layer, cx, g.tongue[1] - y0, g.tongue[2], g.tongue[3], TONGUE)
+        tongue = CAVITY + float(np.clip((g.gap - 2.0) / 4.0, 0.0, 1.0)) * (TONGUE - CAVITY)
+        self._ellipse(layer, cx, g.tongue[1] - y0, g.tongue[2], g.tongue[3], tongue)
         self._ellipse(layer, cx, g.tongue[1] - y0 - 0.4 * g.tongue[3], g.tongue[2] * 0.6, g.tongue[3] * 0.35,
-                      TONGUE * 1.12)
+                      tongue * 1.12)
         tw = g.teeth_half_width
+        # in a barely parted mouth the teeth are in shadow: they fade in as the lips open
+        lit = float(np.clip((g.gap - 2.0) / 4.0, 0.0, 1.0))
+        teeth = CAVITY + lit * (TEETH - CAVITY)
         self._poly(layer, np.array([[CX - tw, y0 - 20], [CX + tw, y0 - 20], [CX + tw, g.upper_teeth_y - 1.5],
-                                    [CX, g.upper_teeth_y], [CX - tw, g.upper_teeth_y - 1.5]]) - off, TEETH)
+                                    [CX, g.upper_teeth_y], [CX - tw, g.upper_teeth_y - 1.5]]) - off, teeth)
         self._poly(layer, np.array([[CX - tw * 0.9, g.lower_teeth_y + 1.2], [CX, g.lower_teeth_y],
                                     [CX + tw * 0.9, g.lower_teeth_y + 1.2], [CX + tw * 0.9, y1 + 20],
-                                    [CX - tw * 0.9, y1 + 20]]) - off, TEETH * 0.93)
+                                    [CX - tw * 0.9, y1 + 20]]) - off, teeth * 0.93)
         mask = np.zeros(layer.shape[:2], np.uint8)
         self._poly(mask, inner - off, (255,))
         region = img[box]
