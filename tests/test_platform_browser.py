@@ -1,0 +1,147 @@
+"""End to end in headless Chromium (Debian's, which decodes H.264): an experimenter uploads a bundle and
+opens the study; a participant consents, presses Play on each clip, which really plays, and can answer
+only after it ended; the experimenter downloads responses.csv. Screenshots of the participant pages at
+desktop and phone size go to $PLATFORM_SCREENSHOTS_DIR when set (docs/ holds the committed ones)."""
+from __future__ import annotations
+
+import csv
+import io
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from platform_helpers import clip_bytes, manifest_for, media_root, write_bundle  # noqa: F401
+
+CHROMIUM = "/usr/bin/chromium"
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.slow,
+    pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"Debian chromium not installed at {CHROMIUM} "
+                                                           "(apt-get install -y chromium)"),
+]
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+        "--no-first-run"]
+DESKTOP = {"width": 1280, "height": 860}
+PHONE = {"width": 390, "height": 844}
+
+
+@pytest.fixture
+def browser():
+    playwright_api = pytest.importorskip("playwright.sync_api")
+    os.environ["DJANGO_ALLOW_ASYNC_UNSAFE"] = "true"  # Playwright's loop shares the thread with the ORM
+    with playwright_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+        yield b
+        b.close()
+
+
+def shot(page, name: str, tmp_path: Path):
+    path = tmp_path / f"platform-{name}.png"
+    page.screenshot(path=str(path), full_page=True)
+    target = os.environ.get("PLATFORM_SCREENSHOTS_DIR")
+    if target:
+        Path(target).mkdir(parents=True, exist_ok=True)
+        shutil.copy(path, Path(target) / path.name)
+
+
+def do_trial(page, number: int, total: int, response: str, before_play=None):
+    page.wait_for_selector(f"text=Trial {number} of {total}")
+    real, synth = page.get_by_role("button", name="Real", exact=True), page.get_by_role("button", name="Synthesised")
+    assert real.is_disabled() and synth.is_disabled()
+    if before_play:
+        page.wait_for_function("document.getElementById('clip').readyState >= 2")
+        before_play()
+    page.get_by_role("button", name="Play the video").click()
+    page.wait_for_function("document.getElementById('clip').currentTime > 0")
+    playing = page.evaluate("(() => { const v = document.getElementById('clip'); return !v.ended && !v.paused })()")
+    if playing:  # still playing: the answers must still be locked
+        assert real.is_disabled() and synth.is_disabled()
+    page.wait_for_function("document.getElementById('clip').ended", timeout=15000)
+    video = page.evaluate("""(() => { const v = document.getElementById('clip');
+        return {ended: v.ended, t: v.currentTime, d: v.duration, frames: v.webkitDecodedFrameCount,
+                audio: v.webkitAudioDecodedByteCount, w: v.videoWidth}; })()""")
+    assert video["ended"] and video["t"] == pytest.approx(video["d"], abs=0.1) and video["d"] > 0.5
+    assert video["frames"] > 10 and video["audio"] > 0 and video["w"] == 256  # really decoded, picture and sound
+    page.wait_for_function("!document.querySelector('button.answer').disabled")
+    assert real.is_enabled() and synth.is_enabled()
+    return real if response == "real" else synth
+
+
+@pytest.mark.django_db(transaction=True)
+def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live_server, media_root, tmp_path):
+    from django.contrib.auth import get_user_model
+
+    from evaluation.study.models import Participant, Trial
+
+    get_user_model().objects.create_user("ada", password="lovelace-1843", is_staff=True)
+    manifest = manifest_for(2, practice=1, prefix="web")
+    files = {m: clip_bytes(j, 1.2, 256) for s in manifest["sentences"] for j, m in enumerate(s["clips"].values())}
+    bundle = write_bundle(tmp_path / "sentences.zip", manifest, files=files)
+
+    # the experimenter: log in, create the study, upload the set, fewer practice trials, open it
+    staff = browser.new_context(viewport=DESKTOP).new_page()
+    staff.goto(f"{live_server.url}/dashboard/")
+    staff.fill("#id_username", "ada")
+    staff.fill("#id_password", "lovelace-1843")
+    staff.click("input[type=submit]")
+    staff.fill("#id_slug", "web")
+    staff.fill("#id_title", "Real or synthesised?")
+    staff.click("text=Create study")
+    staff.set_input_files("#id_bundle", str(bundle))
+    staff.click("text=Upload sentence set")
+    staff.wait_for_selector("text=imported")
+    staff.fill("#id_familiarisation_trials", "2")
+    staff.click("text=Save settings")
+    staff.click("text=Open study")
+    staff.wait_for_selector("text=is now open")
+
+    # the participant, on a desktop
+    page = browser.new_context(viewport=DESKTOP).new_page()
+    page.goto(f"{live_server.url}/s/web/?PROLIFIC_PID=pp001&STUDY_ID=st1&SESSION_ID=se1")
+    shot(page, "consent-desktop", tmp_path)
+    page.get_by_label("I have read the above and agree to take part.").check()
+    page.get_by_role("button", name="Continue").click()
+    page.get_by_role("link", name="Start").click()
+    total = 2 + 6
+    for number in range(1, total + 1):
+        before = (lambda: shot(page, "trial-before-play-desktop", tmp_path)) if number == 1 else None
+        button = do_trial(page, number, total, "real" if number % 2 else "synthesised", before)
+        if number == 3:
+            shot(page, "trial-desktop", tmp_path)
+        button.click()
+    page.wait_for_selector("#completion-code")
+    shot(page, "completion-desktop", tmp_path)
+    p = Participant.objects.get(prolific_pid="pp001")
+    assert page.inner_text("#completion-code") == p.completion_code
+    assert (p.recruitment_study_id, p.recruitment_session_id) == ("st1", "se1")
+    assert Trial.objects.filter(participant=p, played_to_end=True).count() == total
+
+    # a second participant on a phone, answering with the keyboard
+    phone = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True).new_page()
+    phone.goto(f"{live_server.url}/s/web/")
+    shot(phone, "consent-phone", tmp_path)
+    phone.get_by_label("I have read the above and agree to take part.").check()
+    phone.get_by_role("button", name="Continue").click()
+    phone.get_by_role("link", name="Start").click()
+    for number in range(1, total + 1):
+        do_trial(phone, number, total, "real")
+        if number == 2:
+            shot(phone, "trial-phone", tmp_path)
+        phone.keyboard.press("s")
+    phone.wait_for_selector("#completion-code")
+    shot(phone, "completion-phone", tmp_path)
+
+    # the experimenter downloads the responses
+    staff.goto(f"{live_server.url}/dashboard/web/")
+    shot(staff, "dashboard-desktop", tmp_path)
+    with staff.expect_download() as download:
+        staff.click("text=responses.csv")
+    rows = list(csv.DictReader(io.StringIO(Path(download.value.path()).read_text())))
+    assert len(rows) == 2 * total
+    assert sum(r["familiarisation"] == "1" for r in rows) == 4
+    assert [r["response"] for r in rows if r["participant"] == p.public_id] == \
+        ["real" if k % 2 else "synthesised" for k in range(1, total + 1)]
+    assert {r["response"] for r in rows if r["participant"] != p.public_id} == {"synthesised"}
+    assert all(r["played_to_end"] == "1" and int(r["reaction_time_ms"]) >= 0 for r in rows)
