@@ -270,3 +270,179 @@ class AudioStream:
         cfg = self.model.config
         return (lookahead_ms(audio_window=cfg.audio_window, visual_window=cfg.visual_window, fps=cfg.fps,
                              mfcc_rate=cfg.mfcc_rate) + self.model.frontend.frame_ms / 2)
+
+
+# ------------------------------------------------------------------------------------------ commands
+class EpochBar:
+    """A tqdm bar over epochs showing train and validation MSE (z-scored) and the best epoch so far;
+    the ``progress`` callback of :func:`swdnn.train.fit`."""
+
+    def __init__(self, desc: str = "train swdnn", **tqdm_kw):
+        self.desc, self.kw, self.bar = desc, tqdm_kw, None
+
+    def __call__(self, r: dict) -> None:
+        from tqdm import tqdm
+
+        if self.bar is None:
+            self.bar = tqdm(total=r["epochs"], initial=r["epoch"], desc=self.desc, unit="epoch", **self.kw)
+        else:
+            self.bar.update(r["epoch"] - self.bar.n)
+        if r.get("val_mse") is not None:
+            self.bar.set_postfix_str(f"train {r['train_mse']:.4f} val {r['val_mse']:.4f} "
+                                     f"best {r['best_val_mse']:.4f} @{r['best_epoch']}")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def cmd_train(args) -> int:
+    corpus = Corpus(args.corpus)
+    config = SWDNNConfig(audio_window=args.audio_window, visual_window=args.visual_window, n_mfcc=args.mfcc,
+                         hidden=args.hidden, layers=args.layers, dropout=args.dropout, fps=corpus.fps)
+    train_config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+                               momentum=args.momentum, patience=args.patience, seed=args.seed)
+    if not 1 <= args.mfcc <= 40:
+        raise SWDNNError(f"--mfcc {args.mfcc} must be between 1 and 40")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    checkpoint = out.with_name(out.name + ".ckpt")
+    device = args.device or default_device()
+    print(f"SW-DNN: audio window {config.audio_window} frames (~{10 * config.audio_window + 20} ms), visual "
+          f"window {config.visual_window} frames ({1000 * config.visual_window / corpus.fps:.0f} ms), "
+          f"{config.n_mfcc} MFCCs, {config.layers} x {config.hidden} hidden, dropout {config.dropout}; "
+          f"device {device}" + (f"; resuming from {checkpoint}" if checkpoint.exists() else ""))
+    bar = EpochBar()
+    t0 = time.time()
+    try:
+        model = SWDNNModel(config, train_config, device=device).fit(corpus, checkpoint=checkpoint, progress=bar)
+    finally:
+        bar.close()
+    model.save(out)
+    checkpoint.unlink(missing_ok=True)
+    h = model.history_
+    per_epoch = np.mean([e["seconds"] for e in h]) if h else float("nan")
+    print(f"{out}: best epoch {model.best_epoch_} of {len(h)}, validation MSE {model.best_val_mse_:.4f} "
+          f"(z-scored); {per_epoch:.1f} s per epoch, {time.time() - t0:.0f} s this run")
+    return 0
+
+
+def _timed(fn, *, repeat: int, sync=lambda: None) -> float:
+    """Best-of-``repeat`` seconds of ``fn()`` after one warm-up call."""
+    fn()
+    sync()
+    best = float("inf")
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        sync()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def bench(*, device: str | None = None, visual_dims: int = 47, seconds_of_audio: float = 3.0) -> list[dict]:
+    """Speed of the paper's network (3 x 2000, 32 x 25 inputs, 3 x ``visual_dims`` outputs).
+
+    Each measurement is preceded by a large matrix product, timed the same way, so that its ratio
+    compares rates of one moment on a machine shared with other processes.
+
+    Returns
+    -------
+    list of dict: ``what``, ``ms`` (per prediction or per training sample), ``flops`` (achieved FLOP/s),
+    ``matmul`` (the matrix product's FLOP/s just before), ``ratio`` (flops / matmul), maybe ``note``
+    """
+    import torch
+
+    from swdnn.train import sgd, train_epoch
+
+    from .audio_features import FrontEnd
+
+    device = device or default_device()
+    cuda = device.startswith("cuda")
+    sync = torch.cuda.synchronize if cuda else (lambda: None)
+    n = 8192 if cuda else 2048
+    a, b = torch.randn(n, n, device=device), torch.randn(n, n, device=device)
+
+    def matmul_flops() -> float:
+        return 2 * n ** 3 / _timed(lambda: a @ b, repeat=3, sync=sync)
+
+    rows = []
+
+    def row(what: str, seconds: float, flops_each: float, **extra) -> None:
+        rows.append({"what": what, "ms": 1000 * seconds, "flops": flops_each / seconds, **extra})
+
+    cfg = SWDNNConfig(visual_dims=visual_dims)
+    torch.manual_seed(0)
+    net = SWDNN(cfg).to(device).eval()
+    f = cfg.flops_per_prediction()
+    for batch in (4096, 1):
+        x = torch.randn(batch, cfg.n_inputs, device=device)
+
+        def forward():
+            with torch.no_grad():
+                net(x)
+
+        mm = matmul_flops()
+        row(f"predict, batch {batch}", _timed(forward, repeat=5 if batch > 1 else 50, sync=sync) / batch, f,
+            matmul=mm)
+
+    # Streaming: 10 ms chunks of audio through the MFCC front end and the network, on the CPU as live
+    # input would be; its rate is bound by one small forward pass per frame, not by arithmetic.
+    model = SWDNNModel(cfg, frontend=FrontEnd())
+    model.net_ = SWDNN(cfg).eval()
+    model.normaliser_ = Normaliser(np.zeros(cfg.n_mfcc, np.float32), np.ones(cfg.n_mfcc, np.float32),
+                                   np.zeros(visual_dims, np.float32), np.ones(visual_dims, np.float32))
+    rate = 16000
+    audio = (0.1 * np.random.default_rng(0).normal(size=int(seconds_of_audio * rate))).astype(np.float32)
+    model.predict(audio[:rate], rate)  # warm-up: the filterbank, the first forward pass
+    mm = matmul_flops() if not cuda else float("nan")
+    stream = model.stream(rate)
+    chunk = rate // 100
+    chunk_s, frames = [], 0
+    for i in range(0, len(audio), chunk):
+        tc = time.perf_counter()
+        frames += len(stream.push(audio[i:i + chunk]))
+        chunk_s.append(time.perf_counter() - tc)
+    tc = time.perf_counter()
+    frames += len(stream.finish())
+    row("stream, 10 ms chunks (MFCC + network, CPU)", (sum(chunk_s) + time.perf_counter() - tc) / frames, f,
+        matmul=mm, note=f"latency = look-ahead {stream.lookahead_ms():.0f} ms + chunk 10 ms + compute "
+                        f"{1000 * np.median(chunk_s):.1f} ms median, {1000 * max(chunk_s):.1f} ms worst per chunk")
+
+    # Training: the training loop's own epoch function on synthetic frames; 3 x the forward FLOPs.
+    samples = 16384 if cuda else 2048
+    audio_t = torch.randn(samples + cfg.audio_window, cfg.n_mfcc, device=device)
+    visual_t = torch.randn(samples + cfg.visual_window, visual_dims, device=device)
+    ai = torch.arange(samples, device=device)[:, None] + torch.arange(cfg.audio_window, device=device)[None]
+    vi = torch.arange(samples, device=device)[:, None] + torch.arange(cfg.visual_window, device=device)[None]
+    order = torch.randperm(samples, device=device)
+    for batch in (128, 256):
+        netw = SWDNN(cfg).to(device)
+        opt = sgd(netw, lr=1e-4, momentum=0.9)
+        mm = matmul_flops()
+        t = _timed(lambda: train_epoch(netw, opt, audio_t, visual_t, ai, vi, order, batch), repeat=2,
+                   sync=sync) / samples
+        row(f"train, batch {batch}", t, 3 * f, matmul=mm, note=f"{1 / t:,.0f} samples/s")
+    for r in rows:
+        r["ratio"] = r["flops"] / r["matmul"]
+    return rows
+
+
+def cmd_bench(args) -> int:
+    import torch
+
+    device = default_device()
+    name = torch.cuda.get_device_name() if device.startswith("cuda") else f"{torch.get_num_threads()} threads"
+    print(f"SW-DNN bench on {device} ({name}); the paper: {PAPER_MS_PER_PREDICTION} ms per prediction")
+    rows = bench(device=device)
+    print(f"{'':44s} {'ms':>8s} {'GFLOP/s':>8s} {'matmul':>8s} {'ratio':>6s}")
+    for r in rows:
+        extra = f"  {r['note']}" if "note" in r else ""
+        if r["what"].startswith("predict"):
+            extra += f"  ({r['ms'] / PAPER_MS_PER_PREDICTION:.2f} x the paper's {PAPER_MS_PER_PREDICTION} ms)"
+        print(f"{r['what']:44s} {r['ms']:8.4f} {r['flops'] / 1e9:8.1f} {r['matmul'] / 1e9:8.1f} "
+              f"{r['ratio']:6.2f}{extra}")
+    print("ms: per prediction (predict, stream) or per training sample (train). matmul: GFLOP/s of a large "
+          "float32 matrix product timed just before each row; ratio = GFLOP/s / matmul. Training counts 3 x "
+          "the forward FLOPs.")
+    return 0
