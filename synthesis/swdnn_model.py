@@ -35,10 +35,15 @@ class SWDNNError(ValueError):
 
 # ------------------------------------------------------------------------------------------ corpus
 def corpus_frontend(corpus: Corpus):
-    """The MFCC front end the corpus's ``mfcc.npy`` files were made with (the default when unrecorded)."""
-    from .audio_features import FrontEnd
+    """The MFCC front end the corpus's ``mfcc.npy`` files were made with: ``features.json``'s
+    ``frontend`` (written by ``python -m synthesis features``), the default when unrecorded."""
+    import json
 
-    fe = (corpus.meta.get("features") or {}).get("frontend")
+    from .audio_features import FrontEnd
+    from .features import MANIFEST
+
+    path = corpus.root / MANIFEST
+    fe = json.loads(path.read_text()).get("frontend") if path.is_file() else None
     return FrontEnd.from_dict(fe) if fe else FrontEnd()
 
 
