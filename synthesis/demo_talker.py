@@ -35,7 +35,7 @@ AUDIO_RATE = 44100  # VocalTractLab's rate, kept as it is
 VTL_STEP = 110  # audio samples between two tract states in the motor file
 NOISE_FLOOR = 3e-4  # sd of the seeded Gaussian noise floor (about -70 dB re full scale)
 PEAK = 0.6  # audio peak after normalisation
-BUILD_VERSION = 2  # bump when the output of a build changes for the same parameters
+BUILD_VERSION = 3  # bump when the output of a build changes for the same parameters
 UTT_FILES = ("audio.wav", "video.mp4", "landmarks.npy", "phones.lab", "text.txt", "articulators.npz")
 
 
@@ -299,7 +299,14 @@ def build_corpus(out, sentences: list[Sentence], *, seed: int = 0, workers: int 
     return meta
 
 
+def _stop(signum, frame):
+    raise KeyboardInterrupt  # so that `kill` stops the workers too, and a rerun resumes
+
+
 def cmd_build(args) -> int:
+    import signal
+
+    signal.signal(signal.SIGTERM, _stop)
     if args.text_file:
         path = Path(args.text_file)
         if not path.is_file():

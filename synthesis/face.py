@@ -34,6 +34,7 @@ JAW_CLOSED_DEG = -2.0
 #: The closed, relaxed rest posture of sil and sp (VocalTractLab units).
 REST = {"LD": -0.03, "LP": 0.0, "JA": -2.4, "TTX": 4.0, "TTY": -1.0}
 REST_RAMP_S = 0.08  # blend in and out of the rest posture over this time (inside the pause)
+BILABIALS = ("p", "b", "m")
 
 # parameters (u in [-1, 1] along the mouth width) of the landmark points on each curve
 _OUTER_U = (-0.7, -0.35, 0.0, 0.35, 0.7)
@@ -86,7 +87,10 @@ def rest_weight(phones, times: np.ndarray, *, ramp_s: float = REST_RAMP_S) -> np
     """Weight of the rest posture at ``times`` (s): 1 inside ``sil``/``sp``, 0 in speech, smooth ramps.
 
     The ramps lie inside the pause (at most half of it each side), so speech phones keep the
-    synthesiser's articulation untouched.
+    synthesiser's articulation, with one exception: a bilabial (/p b m/) next to a pause keeps the
+    closed rest lips through it and ramps inside its own half nearest the speech. (The synthesiser
+    starts every phrase from its open neutral posture, so its lips would still be closing during a
+    phrase-initial /b/.)
 
     Parameters
     ----------
@@ -97,11 +101,16 @@ def rest_weight(phones, times: np.ndarray, *, ramp_s: float = REST_RAMP_S) -> np
     for i, p in enumerate(phones):
         if p.label not in ("sil", "sp"):
             continue
-        r = min(ramp_s, (p.end - p.start) / 2)
-        inside = (times >= p.start) & (times < p.end)
-        up = _smoothstep((times - p.start) / r) if i > 0 else np.ones_like(times)
-        down = _smoothstep((p.end - times) / r) if i < len(phones) - 1 else np.ones_like(times)
-        w = np.where(inside, np.minimum(up, down), w)
+        a, b = p.start, p.end
+        r_in = r_out = min(ramp_s, (p.end - p.start) / 2)
+        if i > 0 and phones[i - 1].label in BILABIALS:
+            a, r_in = phones[i - 1].start, min(ramp_s, phones[i - 1].duration / 2)
+        if i < len(phones) - 1 and phones[i + 1].label in BILABIALS:
+            b, r_out = phones[i + 1].end, min(ramp_s, phones[i + 1].duration / 2)
+        up = _smoothstep((times - a) / r_in) if i > 0 else np.ones_like(times)
+        down = _smoothstep((b - times) / r_out) if i < len(phones) - 1 else np.ones_like(times)
+        inside = (times >= a) & (times < b)
+        w = np.maximum(w, np.where(inside, np.minimum(up, down), 0.0))
     return w
 
 

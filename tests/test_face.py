@@ -66,7 +66,7 @@ def test_lip_distance_opens_protrusion_narrows_and_the_jaw_lowers_the_chin():
 
 
 def test_the_rest_weight_is_one_in_pauses_zero_in_speech_and_blends_smoothly():
-    phones = [Phone(0.0, 0.5, "sil"), Phone(0.5, 0.7, "aa"), Phone(0.7, 0.9, "sp"), Phone(0.9, 1.1, "m"),
+    phones = [Phone(0.0, 0.5, "sil"), Phone(0.5, 0.7, "aa"), Phone(0.7, 0.9, "sp"), Phone(0.9, 1.1, "n"),
               Phone(1.1, 1.5, "sil")]
     t = np.arange(0, 1.5, 0.001)
     w = face.rest_weight(phones, t)
@@ -75,6 +75,16 @@ def test_the_rest_weight_is_one_in_pauses_zero_in_speech_and_blends_smoothly():
     assert w[np.argmin(np.abs(t - 0.8))] == 1.0  # the middle of the pause
     assert np.abs(np.diff(w)).max() < 0.05  # no jumps at 1 ms steps
     assert 0 < w[np.argmin(np.abs(t - 0.46))] < 1  # ramping in before speech starts
+
+
+def test_a_bilabial_next_to_a_pause_keeps_the_lips_closed_and_releases_at_its_end():
+    phones = [Phone(0.0, 0.5, "sil"), Phone(0.5, 0.6, "b"), Phone(0.6, 0.8, "aa"), Phone(0.8, 0.9, "m"),
+              Phone(0.9, 1.2, "sil")]
+    t = np.arange(0, 1.2, 0.001)
+    w = face.rest_weight(phones, t)
+    assert w[(t >= 0.5) & (t < 0.55)].min() == 1.0  # the first half of the /b/ is closed
+    assert 0 < w[np.argmin(np.abs(t - 0.58))] < 1 and w[(t >= 0.6) & (t < 0.8)].max() == 0.0
+    assert w[(t >= 0.85) & (t < 1.2)].min() == 1.0 and 0 < w[np.argmin(np.abs(t - 0.82))] < 1
 
 
 def test_face_params_mix_in_the_closed_rest_posture():
