@@ -129,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("corpus", metavar="CORPUS", nargs="?", default=None,
                    help="a corpus with features (default: a small one built in a temporary folder)")
     p = _cmd(bsub, "swdnn", "synthesis.swdnn_model:cmd_bench", "SW-DNN prediction (batched, streaming) and training speed")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's, from OMP_NUM_THREADS)")
     p = _cmd(bsub, "hmmi", "synthesis.hmmi:cmd_bench",
              "HMMI on a split, transcript-free and with oracle labels: MSE, correlation, iterations, speed, Figure 3")
     p.add_argument("corpus", metavar="CORPUS")

@@ -436,6 +436,10 @@ def bench(*, device: str | None = None, visual_dims: int = 47, seconds_of_audio:
 def cmd_bench(args) -> int:
     import torch
 
+    if getattr(args, "threads", None):
+        if args.threads < 1:
+            raise SWDNNError(f"--threads {args.threads} must be at least 1")
+        torch.set_num_threads(args.threads)
     device = default_device()
     name = torch.cuda.get_device_name() if device.startswith("cuda") else f"{torch.get_num_threads()} threads"
     print(f"SW-DNN bench on {device} ({name}); the paper: {PAPER_MS_PER_PREDICTION} ms per prediction")
