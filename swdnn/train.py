@@ -111,8 +111,8 @@ def fit(
     train, val : list of Recording with ``visual`` set; ``speech`` picks the training samples
     checkpoint : path or None; written after every epoch, and resumed from when it exists and was made
         with the same configuration and data
-    progress : callable or None; called once before the first epoch (with ``start`` True and the epochs
-        already done, more than 0 when resumed) and after every epoch, with a dict of ``epoch`` (done),
+    progress : callable or None; called once before the first epoch (with ``start`` True, the epochs
+        already done, more than 0 when resumed, ``train_samples`` and ``val_frames``) and after every epoch, with a dict of ``epoch`` (done),
         ``epochs``, ``train_mse``, ``val_mse``, ``best_val_mse``, ``best_epoch``
     """
     if not train:
@@ -166,7 +166,8 @@ def fit(
 
     if progress:
         last = state["history"][-1] if state["history"] else {"train_mse": None, "val_mse": None}
-        progress({**last, "epoch": state["epoch"], "epochs": train_config.epochs, "start": True, **_best(state)})
+        progress({**last, "epoch": state["epoch"], "epochs": train_config.epochs, "start": True, **_best(state),
+                  "train_samples": len(train_data), "val_frames": int(val_data.speech.sum())})
     while state["epoch"] < train_config.epochs:
         if train_config.patience and state["epoch"] - state["best_epoch"] >= train_config.patience:
             break

@@ -301,6 +301,7 @@ def _plot_search(ranked, path: Path, *, title: str) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     ok = [r for r in ranked if math.isfinite(r["val_mse"])]
     fig, axes = plt.subplots(1, 4, figsize=(11, 3), dpi=110, sharey=True)
@@ -312,6 +313,8 @@ def _plot_search(ranked, path: Path, *, title: str) -> None:
         ax.set_xlabel(name)
         if name in ("lr", "hidden"):
             ax.set_xscale("log")
+        if name == "layers":
+            ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("validation MSE (z-scored)")
     axes[0].legend(fontsize=8)
