@@ -85,14 +85,18 @@ def figure2(title: str, sentences: list[str], conditions: list[str],
         ax.bar(x + (j - (len(conditions) - 1) / 2) * width, means, width, label=condition,
                color=colours[j % len(colours)], yerr=[low, high], capsize=1.5,
                error_kw={"elinewidth": 0.6, "ecolor": "#333333"})
-    ax.set_xticks(x, sentences, rotation=90 if len(sentences) > 12 else 0, fontsize=7)
+    longest = max((len(s) for s in sentences), default=0)
+    rotation = 90 if len(sentences) > 16 else 35 if len(sentences) * longest > 60 else 0
+    ax.set_xticks(x, sentences, rotation=rotation, ha="right" if rotation == 35 else "center",
+                  rotation_mode="anchor" if rotation == 35 else "default", fontsize=7)
     ax.set_xlim(-0.6, len(sentences) - 0.4)
-    ax.set_ylim(0, 1.05)
+    ax.set_ylim(0, 1.15)  # headroom for the legend
+    ax.set_yticks(np.linspace(0, 1, 6))
     ax.set_ylabel("judged real (mean, 95% CI)")
     ax.set_xlabel("sentence")
     ax.set_title(title, fontsize=9)
     ax.spines[["top", "right"]].set_visible(False)
-    ax.legend(ncols=len(conditions), fontsize=8, frameon=False, loc="upper center", bbox_to_anchor=(0.5, 1.16))
+    ax.legend(ncols=len(conditions), fontsize=8, frameon=False, loc="upper center")
     fig.tight_layout()
     out = []
     for fmt in ("png", "svg"):
