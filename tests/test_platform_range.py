@@ -50,5 +50,10 @@ def test_a_range_past_the_end_gets_416(client, clip):
     assert r.status_code == 416 and r["Content-Range"] == f"bytes */{size}"
 
 
+def test_head_gives_the_size_without_the_body(client, clip):
+    r = client.head(f"/clip/{clip.token}/")
+    assert r.status_code == 200 and r["Content-Length"] == str(clip.path.stat().st_size)
+
+
 def test_an_unknown_token_is_404(client, clip):
     assert client.get("/clip/" + "0" * 32 + "/").status_code == 404

@@ -36,7 +36,8 @@ class Study(models.Model):
         "You will watch short videos of a talking face and decide for each whether it is a real "
         "recording or was synthesised by a computer. It takes about 15 minutes. Taking part is "
         "voluntary; you may stop at any time, and you may ask for your responses to be deleted. "
-        "We record your answers and response times, and nothing that identifies you."))
+        "We record your answers, your response times, your browser's name and, if a recruitment "
+        "service sent you, the participant id it gave you; nothing else about you."))
     instructions_text = models.TextField(default=(
         "Press Play to watch each video with the sound on. When it has finished, choose Real if you "
         "think it is a recording of a real person, or Synthesised if you think a computer made it. "

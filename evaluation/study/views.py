@@ -11,7 +11,7 @@ from django.http import Http404, HttpRequest, HttpResponse, StreamingHttpRespons
 from django.shortcuts import get_object_or_404, redirect, render
 from django.urls import reverse
 from django.views.decorators.cache import never_cache
-from django.views.decorators.http import require_GET, require_http_methods
+from django.views.decorators.http import require_GET, require_http_methods, require_safe
 
 from . import selectors, services
 from .models import Clip, Participant, Study
@@ -148,7 +148,7 @@ def done(request: HttpRequest, slug: str) -> HttpResponse:
 RANGE = re.compile(r"^bytes=(\d*)-(\d*)$")
 
 
-@require_GET
+@require_safe
 def clip(request: HttpRequest, token: str) -> HttpResponse:
     """A clip by its opaque token, with single-range ``Range: bytes=a-b`` support (206 / 416)."""
     clip = Clip.objects.filter(token=token).first()
