@@ -103,6 +103,8 @@ def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live
     shot(page, "consent-desktop", tmp_path)
     page.get_by_label("I have read the above and agree to take part.").check()
     page.get_by_role("button", name="Continue").click()
+    page.wait_for_selector("text=Instructions")
+    shot(page, "instructions-desktop", tmp_path)
     page.get_by_role("link", name="Start").click()
     total = 2 + 6
     for number in range(1, total + 1):
