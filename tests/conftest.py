@@ -27,9 +27,36 @@ def tiny_corpus(tmp_path_factory):
     The same build as ``python -m synthesis corpus build OUT --text-file FILE --seed 0``; returns the
     corpus folder (a ``pathlib.Path``). Treat it as read-only: copy it to change it.
     """
+    import shutil
+
     from synthesis.demo_talker import build_corpus, select_sentences
 
     root = tmp_path_factory.mktemp("tiny") / "tiny_corpus"
-    sentences = select_sentences(TINY_SENTENCES, source="tiny")
-    build_corpus(root, sentences, seed=0, workers=2, source="tiny", progress=False)
+    cached = _tiny_corpus_cache()
+    if not cached.is_dir():  # synthesis takes ~1 min of CPU: built once per version of the talker's code
+        part = cached.with_name(cached.name + f".part{os.getpid()}")
+        shutil.rmtree(part, ignore_errors=True)
+        sentences = select_sentences(TINY_SENTENCES, source="tiny")
+        build_corpus(part / root.name, sentences, seed=0, workers=2, source="tiny", progress=False)
+        try:
+            os.replace(part, cached)
+        except OSError:  # another test session finished the same build first
+            shutil.rmtree(part, ignore_errors=True)
+    shutil.copytree(cached / root.name, root)
     return root
+
+
+def _tiny_corpus_cache():
+    """work/.test-cache/tiny-<hash of the sentences and of the code that builds a corpus>."""
+    import hashlib
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256("\n".join(TINY_SENTENCES).encode())
+    for name in ("demo_talker", "phonetics", "face", "media", "corpus"):
+        path = repo / "synthesis" / f"{name}.py"
+        if path.exists():
+            h.update(path.read_bytes())
+    cache = repo / "work" / ".test-cache"
+    cache.mkdir(parents=True, exist_ok=True)
+    return cache / f"tiny-{h.hexdigest()[:16]}"
