@@ -38,6 +38,7 @@ forward-backward against hmmlearn's.
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import time
@@ -368,8 +369,9 @@ class HMMIModel:
                 if not corpus.path(utt, name).is_file():
                     raise CorpusError(f"{corpus.path(utt, name)}: missing (run `python -m synthesis features "
                                       f"{corpus.root}` first)")
-        if self.frontend is None:
-            fe = (corpus.meta.get("features") or {}).get("frontend")
+        if self.frontend is None:  # the front end the corpus's mfcc.npy were made with (features.json)
+            manifest = corpus.root / "features.json"
+            fe = json.loads(manifest.read_text()).get("frontend") if manifest.is_file() else None
             self.frontend = FrontEnd.from_dict(fe) if fe else FrontEnd()
         try:
             from .aam import aam_hash
@@ -907,8 +909,6 @@ def benchmark(corpus: Corpus, model: HMMIModel, out: Path, *, split: str = "test
     ``OUT/hmmi_benchmark.json`` and ``OUT/figure3.png`` (the first AAM parameter of ``figure_utt``, default
     the first sentence of the split: ground truth, HMMI and HMMI with oracle labels, phones on the axis).
     """
-    import json
-
     from tqdm import tqdm
 
     from .evaluate import Sentence, figure3, mean_se, sentence_correlation, sentence_mse, speech_frames, training_mean
