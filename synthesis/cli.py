@@ -51,6 +51,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = _cmd(csub, "check", "synthesis.corpus_check:cmd_check",
              "list every problem of a corpus folder (file and reason); exit non-zero if there is one")
     p.add_argument("corpus", metavar="DIR")
+    p = _cmd(csub, "stats", "synthesis.corpus_stats:cmd_stats",
+             "hours of audio, size on disk, pauses, and the lip opening and width per phone class")
+    p.add_argument("corpus", metavar="DIR")
+    p.add_argument("--figures", default=None, metavar="OUT", help="also write frames and a spectrogram as PNG into OUT")
+    p.add_argument("--utt", default=None, help="the utterance of the figures (default: the first)")
 
     # ---- features and rendering ----------------------------------------------------------------------
     p = _cmd(sub, "features", "synthesis.features:cmd_features",
