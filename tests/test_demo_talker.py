@@ -109,6 +109,7 @@ def _files(root, utt):
     return {f: (d / f).read_bytes() for f in demo_talker.UTT_FILES if f != "video.mp4"}
 
 
+@pytest.mark.slow  # synthesises two utterances again
 def test_a_stopped_build_resumes_and_the_same_seed_gives_the_same_corpus(tiny_corpus, tmp_path, monkeypatch):
     root = tmp_path / "c"
     shutil.copytree(tiny_corpus, root)
