@@ -7,6 +7,7 @@ import io
 import math
 import random
 from collections import defaultdict
+from statistics import NormalDist
 
 import pytest
 
@@ -68,8 +69,21 @@ def test_exported_aggregates_equal_a_recomputation_from_responses_csv(make_study
     pairwise = read_csv(out / "pairwise.csv")
     assert len(pairwise) == 6 and {r["test"].split()[0] for r in pairwise} == {"fisher_exact", "wilcoxon_signed_rank"}
     assert all(float(r["p"]) <= float(r["p_holm"]) <= 1 for r in pairwise)
+    # d' per participant and synthetic condition, recomputed with the log-linear correction
+    counts = defaultdict(lambda: [0, 0])
+    for r in kept:
+        counts[(r["participant"], r["condition"])][0] += r["response"] == "real"
+        counts[(r["participant"], r["condition"])][1] += 1
+    z = NormalDist().inv_cdf
+    expected = {}
+    for (participant, condition), (k, n) in counts.items():
+        if condition != "GT" and (participant, "GT") in counts:
+            hk, hn = counts[(participant, "GT")]
+            expected[(participant, condition)] = z((hk + 0.5) / (hn + 1)) - z((k + 0.5) / (n + 1))
     detection = read_csv(out / "per_participant.csv")
-    assert len(detection) == 7 * 2  # each participant, real vs each synthetic condition
+    assert len(detection) == len(expected) >= 7  # a participant whose GT clips all fell in familiarisation has none
+    for row in detection:
+        assert float(row["d_prime"]) == pytest.approx(expected[(row["participant"], row["synthetic_condition"])], abs=1e-5)
     assert (out / "figure2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert b"<svg" in (out / "figure2.svg").read_bytes()[:500]
 
