@@ -216,6 +216,18 @@ def build_parameters(sentences: list[Sentence], seed: int, source: str) -> dict:
             "vocaltractlab": _vtl().get_version(), "frame_size": face.SIZE}
 
 
+def recorded_parameters(out: Path) -> dict | None:
+    """The build parameters recorded in ``out``: corpus.json's "build" entry, or those of a build in progress."""
+    for path, key in ((out / "corpus.json", "build"), (out / ".build.json", None)):
+        if path.is_file():
+            try:
+                d = json.loads(path.read_text())
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                return None
+            return (d.get(key) if key else d) if isinstance(d, dict) else None
+    return None
+
+
 def build_corpus(out, sentences: list[Sentence], *, seed: int = 0, workers: int | None = None,
                  force: bool = False, source: str = "harvard", progress: bool = True) -> dict:
     """Build (or resume) a corpus in ``out``; returns the corpus.json content.
@@ -228,14 +240,7 @@ def build_corpus(out, sentences: list[Sentence], *, seed: int = 0, workers: int 
     params = build_parameters(sentences, seed, source)
     marker = out / ".build.json"
     if out.exists() and any(out.iterdir()):
-        old = None
-        for f in (out / "corpus.json", marker):
-            if f.is_file():
-                try:
-                    old = json.loads(f.read_text()).get("build", json.loads(f.read_text()))
-                except json.JSONDecodeError:
-                    old = None
-                break
+        old = recorded_parameters(out)
         if old is None:  # never delete what is not ours, --force or not
             raise BuildError(f"{out}: is not empty and holds no demo-talker build; choose another OUT")
         if old != params:
