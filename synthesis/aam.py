@@ -280,12 +280,22 @@ class AAM:
         # y -> shape offsets (2p,) and texture (n_pix*3,) directly: one matrix product each
         self._y_to_shape = (q[:, :k_s] / self.shape_weight_ @ self.shape_components_).astype(np.float32)
         self._y_to_texture = (q[:, k_s:] @ self.texture_components_).astype(np.float32)
+        # and back: shape offsets (2p,) and centred textures (n_pix*3,) -> y, composed into one matrix each
+        self._shape_to_y = (self.shape_components_.T.astype(np.float64) * self.shape_weight_ @ q[:, :k_s].T).astype(np.float32)
+        self._texture_to_y = (self.texture_components_.T.astype(np.float64) @ q[:, k_s:].T).astype(np.float32)
         h, w = self.mean_frame_.shape[:2]
         x0, y0 = self.pixels_.min(0)
         x1, y1 = self.pixels_.max(0)
         self._ref_box = (int(x0), int(y0), int(x1) + 1, int(y1) + 1)
         self._ref_flat = (self.pixels_[:, 1] - y0) * (self._ref_box[2] - x0) + (self.pixels_[:, 0] - x0)
         self._grid_y, self._grid_x = np.mgrid[0:h, 0:w].astype(np.float32)
+        # y -> the texture image of the reference box (mean frame outside the mesh) in one product
+        box = self.mean_frame_[y0 : y1 + 1, x0 : x1 + 1].astype(np.float32).reshape(-1, 3)
+        box[self._ref_flat] = self.mean_texture_.reshape(-1, 3)
+        self._box_mean = box.reshape(-1)
+        to_box = np.zeros((self.n_params, len(box), 3), np.float32)
+        to_box[:, self._ref_flat] = self._y_to_texture.reshape(self.n_params, -1, 3)
+        self._y_to_box = to_box.reshape(self.n_params, -1)
         self._hash = None
 
     # --------------------------------------------------------------------------------------- encoding
@@ -318,12 +328,21 @@ class AAM:
         -------
         y : np.ndarray [shape=(n_params,)], float32
         """
-        frame = self._check_frame(frame, self.frame_size)
-        aligned = _apply(np.asarray(landmarks, np.float64), self.align(landmarks))
-        b_s = (aligned - self.mean_shape_).reshape(-1) @ self.shape_components_.T
-        b_a = (self._sample(frame, np.asarray(landmarks, np.float32)) - self.mean_texture_) @ self.texture_components_.T
-        b = np.concatenate([self.shape_weight_ * b_s, b_a])
-        return (self.combined_components_ @ b).astype(np.float32)
+        return self.encode_many([frame], np.asarray(landmarks)[None])[0]
+
+    def encode_many(self, frames, landmarks: np.ndarray) -> np.ndarray:
+        """The AAM parameters of a sequence of frames (frames, h, w, 3) with landmarks (frames, points, 2): (frames, n_params)."""
+        landmarks = np.asarray(landmarks, np.float64)
+        if landmarks.ndim != 3 or landmarks.shape[1:] != self.mean_shape_.shape:
+            raise AAMError(f"landmarks must be (frames, {', '.join(map(str, self.mean_shape_.shape))}), "
+                           f"got {landmarks.shape}")
+        if len(frames) != len(landmarks):
+            raise AAMError(f"{len(frames)} frames but {len(landmarks)} landmark frames")
+        d_shape = np.stack([(_apply(lm, self.align(lm)) - self.mean_shape_).reshape(-1) for lm in landmarks])
+        textures = np.stack([self._sample(self._check_frame(f, self.frame_size), lm.astype(np.float32))
+                             for f, lm in zip(frames, landmarks)])
+        textures -= self.mean_texture_
+        return (d_shape.astype(np.float32) @ self._shape_to_y + textures @ self._texture_to_y).astype(np.float32)
 
     def shape(self, y: np.ndarray) -> np.ndarray:
         """Landmarks of ``y`` at the mean pose: (n_params,) -> (points, 2) px, or (frames, n_params) -> (frames, points, 2)."""
@@ -346,7 +365,10 @@ class AAM:
     # -------------------------------------------------------------------------------------- rendering
     def render(self, y: np.ndarray) -> np.ndarray:
         """Draw one parameter vector (n_params,) on the mean frame's canvas: (h, w, 3) uint8 RGB."""
-        return self.paint(self.texture(y), self.shape(y))
+        y = self._check_params(y)
+        if y.ndim != 1:
+            raise AAMError(f"render takes one vector ({self.n_params},), got shape {y.shape}; use render_many")
+        return self._warp(self._box_images(y[None])[0], self.shape(y))
 
     def render_many(self, params: np.ndarray, *, chunk: int = 64):
         """Yield the (h, w, 3) uint8 frames of (frames, n_params) parameters; textures made in batches."""
@@ -355,7 +377,7 @@ class AAM:
             raise AAMError(f"AAM parameters must be (frames, {self.n_params}), got shape {params.shape}")
         for start in range(0, len(params), chunk):
             y = params[start : start + chunk]
-            for tex_img, shp in zip(self._texture_images(self.texture(y)), self.shape(y)):
+            for tex_img, shp in zip(self._box_images(y), self.shape(y)):
                 yield self._warp(tex_img, shp)
 
     def paint(self, texture: np.ndarray, shape: np.ndarray) -> np.ndarray:
@@ -373,6 +395,14 @@ class AAM:
         flat = imgs.reshape(len(textures), -1, 3)
         flat[:, self._ref_flat] = np.clip(textures.reshape(len(textures), -1, 3) + 0.5, 0, 255).astype(np.uint8)
         return imgs
+
+    def _box_images(self, y: np.ndarray) -> np.ndarray:
+        """:meth:`_texture_images` of :meth:`texture` (k, n_params) in one product, no scatter (for clips)."""
+        rx0, ry0, rx1, ry1 = self._ref_box
+        out = self._box_mean + y @ self._y_to_box  # (k, box h * box w * 3)
+        out += 0.5
+        np.clip(out, 0, 255, out=out)
+        return out.astype(np.uint8).reshape(len(y), ry1 - ry0, rx1 - rx0, 3)
 
     def _warp(self, tex_img: np.ndarray, shape: np.ndarray) -> np.ndarray:
         """Piecewise-affine warp of a reference-box texture image onto ``shape``, over the mean frame."""

@@ -116,7 +116,7 @@ def test_bad_input_is_refused_with_the_shape_expected(trained, unseen):
         trained.render(np.zeros((5, 99)))
     with pytest.raises(AAMError, match="NaN"):
         trained.render(np.full(trained.n_params, np.nan))
-    with pytest.raises(AAMError, match=r"landmarks must be \(34, 2\)"):
+    with pytest.raises(AAMError, match=r"landmarks must be \(frames, 34, 2\)"):
         trained.encode(unseen[0][0], np.zeros((30, 2)))
     with pytest.raises(AAMError, match="frames must be"):
         trained.encode(unseen[0][0][..., 0], unseen[1][0])

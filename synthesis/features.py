@@ -1,0 +1,272 @@
+"""``python -m synthesis features CORPUS``: MFCCs and AAM parameters per utterance, the AAM at the root.
+
+Writes, for every utterance of the corpus, ``mfcc.npy`` ((n_mfcc_frames(duration), 40) float32 at
+100 Hz: all 40 cepstra of the default :class:`~synthesis.audio_features.FrontEnd`) and ``visual.npy``
+((frame_count(duration, fps), n_params) float32: the AAM parameters of each video frame), and
+``aam.npz`` at the root, built from the training split only. ``features.json`` at the root records the
+AAM hash and front-end settings the per-utterance files were made with: a second run skips what is
+done (every file is written atomically, so an interrupted run resumes), and a rebuilt AAM or changed
+front end redoes every file.
+
+``python -m synthesis bench features``: MFCC, AAM-encode and render-and-encode speeds.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .aam import AAM, AAMConfig
+from .audio_features import FrontEnd, mfcc
+from .corpus import Corpus
+from .media import atomic_path, frame_count, read_video_frames
+
+MANIFEST = "features.json"
+
+
+class FeaturesError(ValueError):
+    """A corpus whose features cannot be made; the message names the file and the reason."""
+
+
+def refuse_broken_corpus(root: Path) -> None:
+    """Raise :class:`FeaturesError` with ``corpus check``'s messages if the corpus breaks the format."""
+    from .corpus_check import check_corpus
+
+    problems, _ = check_corpus(root, progress=sys.stderr.isatty())
+    if problems:
+        shown = "\n  ".join(str(p) for p in problems[:20])
+        more = f"\n  ... and {len(problems) - 20} more" if len(problems) > 20 else ""
+        raise FeaturesError(f"{root}: `corpus check` finds {len(problems)} problem{'s' * (len(problems) != 1)}; "
+                            f"fix {'them' if len(problems) > 1 else 'it'} first:\n  {shown}{more}")
+
+
+def fit_aam(corpus: Corpus, config: AAMConfig = AAMConfig(), *, progress: bool = True) -> AAM:
+    """Build the AAM from the training split's frames and landmarks (all landmarks; ``config.max_frames`` frames)."""
+    from tqdm import tqdm
+
+    train = corpus.ids("train")
+    if not train:
+        raise FeaturesError(f"{corpus.root}: the training split is empty")
+    landmarks = []
+    for utt in train:
+        landmarks.append(corpus.landmarks(utt))
+    lengths = [len(lm) for lm in landmarks]
+
+    def frames():
+        for utt, n in zip(train, lengths):
+            video = read_video_frames(corpus.path(utt, "video.mp4"))
+            # video and landmarks agree within one frame (corpus check): use the landmarks' count
+            for k in range(n):
+                yield video[min(k, len(video) - 1)]
+
+    with tqdm(total=sum(lengths), unit="frame", desc="AAM from the training split", disable=not progress,
+              file=sys.stderr) as bar:
+        aam = AAM(config).fit(frames(), np.concatenate(landmarks), progress=bar.update)
+    return aam
+
+
+def utterance_features(corpus: Corpus, utt: str, aam: AAM, frontend: FrontEnd) -> tuple[np.ndarray, np.ndarray]:
+    """(mfcc (n_mfcc_frames, n_ceps), visual (frame_count(duration, fps), n_params)) of one utterance, float32.
+
+    Video and landmarks may differ from the audio's frame count by one frame (corpus check allows it):
+    the last frame is repeated or dropped so ``visual`` has exactly the count the models are held to.
+    """
+    audio, rate = corpus.audio(utt)
+    ceps = mfcc(audio, rate, frontend=frontend)
+    n = frame_count(len(audio) / rate, corpus.fps)
+    video = read_video_frames(corpus.path(utt, "video.mp4"))
+    lms = corpus.landmarks(utt)
+    m = min(len(video), len(lms))
+    visual = aam.encode_many(video[:m], lms[:m])
+    visual = visual[np.minimum(np.arange(n), m - 1)]
+    return ceps, visual.astype(np.float32)
+
+
+def _save(path: Path, array: np.ndarray) -> None:
+    with atomic_path(path, suffix=".npy") as tmp:
+        with open(tmp, "wb") as f:
+            np.save(f, array)
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(root: str, aam_path: str, frontend: dict) -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _WORKER.update(corpus=Corpus(root), aam=AAM.load(aam_path), frontend=FrontEnd.from_dict(frontend))
+
+
+def _one(utt: str) -> str:
+    c = _WORKER["corpus"]
+    ceps, visual = utterance_features(c, utt, _WORKER["aam"], _WORKER["frontend"])
+    _save(c.path(utt, "mfcc.npy"), ceps)
+    _save(c.path(utt, "visual.npy"), visual)
+    return utt
+
+
+def extract_features(root, *, workers: int | None = None, force: bool = False, progress: bool = True,
+                     check: bool = True, config: AAMConfig = AAMConfig()) -> AAM:
+    """Make (or finish) the features of a corpus; returns its AAM. See the module docstring."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm import tqdm
+
+    root = Path(root)
+    if check:
+        refuse_broken_corpus(root)
+    corpus = Corpus(root)
+    frontend = FrontEnd()
+    if corpus.aam_path.is_file() and not force:
+        aam = AAM.load(corpus.aam_path)
+        print(f"{corpus.aam_path}: kept ({aam.summary()}); --force rebuilds it", file=sys.stderr)
+    else:
+        t0 = time.time()
+        aam = fit_aam(corpus, config, progress=progress)
+        aam.save(corpus.aam_path)
+        print(f"{corpus.aam_path}: {aam.summary()}; built in {time.time() - t0:.0f} s", file=sys.stderr)
+        if corpus.ids("test"):
+            print(format_report(reconstruction_report(corpus, aam)), file=sys.stderr)
+
+    manifest = {"aam_hash": aam.hash, "frontend": frontend.to_dict(), "mfcc_rate_hz": frontend.frame_rate,
+                "visual_fps": corpus.fps, "n_params": aam.n_params}
+    mpath = root / MANIFEST
+    old = json.loads(mpath.read_text()) if mpath.is_file() else None
+    fresh = old == manifest and not force
+    with atomic_path(mpath) as tmp:
+        Path(tmp).write_text(json.dumps(manifest, indent=1))
+    utts = corpus.ids()
+    todo = [u for u in utts if not (fresh and corpus.path(u, "mfcc.npy").is_file() and corpus.path(u, "visual.npy").is_file())]
+    workers = max(1, min(workers or min(os.cpu_count() or 1, 4), len(todo) or 1))
+    bar = tqdm(total=len(utts), initial=len(utts) - len(todo), unit="utt", desc="features", disable=not progress,
+               file=sys.stderr)
+    try:
+        if workers == 1 or len(todo) <= 1:
+            _WORKER.update(corpus=corpus, aam=aam, frontend=frontend)
+            for u in todo:
+                _one(u)
+                bar.update(1)
+        else:
+            import multiprocessing as mp
+
+            # spawn, not fork: a forked child inherits OpenCV's and BLAS's thread pools locked
+            with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                                     initargs=(str(root), str(corpus.aam_path), frontend.to_dict())) as pool:
+                for _ in pool.map(_one, todo):
+                    bar.update(1)
+    finally:
+        bar.close()
+    print(f"{root}: mfcc.npy and visual.npy for {len(utts)} utterances ({len(utts) - len(todo)} were done)",
+          file=sys.stderr)
+    return aam
+
+
+def cmd_features(args) -> int:
+    extract_features(args.corpus, workers=args.workers, force=args.force, progress=sys.stderr.isatty())
+    return 0
+
+
+# ------------------------------------------------------------------------------------------- evaluation
+def reconstruction_report(corpus: Corpus, aam: AAM, *, split: str = "test", max_frames: int = 600) -> dict:
+    """PSNR of ``render(encode(frame))`` inside the face mesh and landmark RMSE on ``split`` frames.
+
+    Frames are taken evenly from the split's utterances, at most ``max_frames``.
+    """
+    from .aam import psnr
+
+    utts = corpus.ids(split)
+    if not utts:
+        raise FeaturesError(f"{corpus.root}: the {split} split is empty")
+    per_utt = max(1, max_frames // len(utts))
+    psnrs, rmses = [], []
+    for utt in utts:
+        video = read_video_frames(corpus.path(utt, "video.mp4"))
+        lms = corpus.landmarks(utt)
+        m = min(len(video), len(lms))
+        for k in np.unique(np.linspace(0, m - 1, min(m, per_utt)).round().astype(int)):
+            image, shape = aam.reconstruct(video[k], lms[k])
+            psnrs.append(psnr(image, video[k], aam.mesh_mask(lms[k])))
+            rmses.append(float(np.sqrt(((shape - lms[k]) ** 2).sum(1).mean())))
+    psnrs, rmses = np.array(psnrs), np.array(rmses)
+    return {"split": split, "frames": len(psnrs), "psnr_db_mean": float(psnrs.mean()),
+            "psnr_db_min": float(psnrs.min()), "psnr_db_p5": float(np.percentile(psnrs, 5)),
+            "rmse_px_mean": float(rmses.mean()), "rmse_px_max": float(rmses.max()),
+            "n_params": aam.n_params, "combined_share": aam.combined_share_}
+
+
+def format_report(r: dict) -> str:
+    return (f"reconstruction of {r['frames']} {r['split']} frames: PSNR inside the mesh {r['psnr_db_mean']:.1f} dB mean "
+            f"({r['psnr_db_p5']:.1f} dB 5th percentile, {r['psnr_db_min']:.1f} dB worst); landmark RMSE "
+            f"{r['rmse_px_mean']:.2f} px mean, {r['rmse_px_max']:.2f} px worst; {r['n_params']} parameters keep "
+            f"{100 * r['combined_share']:.2f}% of the combined variance")
+
+
+# ------------------------------------------------------------------------------------------------ bench
+def bench(corpus: Corpus, *, utterances: int = 8) -> dict:
+    """Speeds on up to ``utterances`` test (then train) utterances: seconds of media per second of wall time."""
+    from .render import render_clip
+
+    aam = AAM.load(corpus.aam_path)
+    utts = (corpus.ids("test") + corpus.ids("val") + corpus.ids("train"))[:utterances]
+    audio = [corpus.audio(u) for u in utts]
+    audio_s = sum(len(a) / r for a, r in audio)
+    mfcc(audio[0][0][:4000], audio[0][1])  # warm up: imports, the filterbank cache
+    t, c = time.perf_counter(), time.process_time()
+    for a, r in audio:
+        mfcc(a, r)
+    mfcc_s, mfcc_cpu = time.perf_counter() - t, time.process_time() - c
+
+    videos = [read_video_frames(corpus.path(u, "video.mp4")) for u in utts]
+    lms = [corpus.landmarks(u) for u in utts]
+    frames = sum(min(len(v), len(l)) for v, l in zip(videos, lms))
+    aam.encode(videos[0][0], lms[0][0])
+    t, c = time.perf_counter(), time.process_time()
+    params = [aam.encode_many(v[: min(len(v), len(l))], l[: min(len(v), len(l))]) for v, l in zip(videos, lms)]
+    encode_s, encode_cpu = time.perf_counter() - t, time.process_time() - c
+
+    with tempfile.TemporaryDirectory() as tmp:
+        render_clip(aam, params[0][:10], None, None, Path(tmp) / "warm.mp4", fps=corpus.fps)
+        t, c = time.perf_counter(), time.process_time()
+        for i, ((a, r), p) in enumerate(zip(audio, params)):
+            p = p[np.minimum(np.arange(frame_count(len(a) / r, corpus.fps)), len(p) - 1)]
+            render_clip(aam, p, a, r, Path(tmp) / f"{i}.mp4", fps=corpus.fps)
+        render_s, render_cpu = time.perf_counter() - t, time.process_time() - c
+    fps = corpus.fps
+    return {"utterances": len(utts), "audio_s": audio_s, "frames": frames, "load_average": os.getloadavg()[0],
+            "mfcc_x_realtime": audio_s / mfcc_s, "mfcc_x_realtime_per_cpu_s": audio_s / mfcc_cpu,
+            "encode_fps": frames / encode_s, "encode_x_realtime": frames / fps / encode_s,
+            "encode_fps_per_cpu_s": frames / encode_cpu,
+            "render_fps": frames / render_s, "render_x_realtime": frames / fps / render_s,
+            "render_fps_per_cpu_s": frames / render_cpu}
+
+
+def cmd_bench(args) -> int:
+    if args.corpus is not None:
+        corpus = Corpus(args.corpus)
+        if not corpus.aam_path.is_file():
+            raise FeaturesError(f"{corpus.aam_path}: missing; run `python -m synthesis features {args.corpus}` first")
+        result = bench(corpus)
+    else:
+        from .demo_talker import build_corpus, harvard_sentences, select_sentences
+
+        with tempfile.TemporaryDirectory() as tmp:
+            root = Path(tmp) / "bench"
+            print("building a 6-sentence demo corpus for the benchmark ...", file=sys.stderr)
+            build_corpus(root, select_sentences(harvard_sentences()[:6], source="harvard"), seed=0, progress=True)
+            extract_features(root, progress=True, check=False)
+            result = bench(Corpus(root))
+    r = result
+    print(f"{r['utterances']} utterances, {r['audio_s']:.1f} s of audio, {r['frames']} video frames "
+          f"(one process; {os.cpu_count()} CPUs, load average {r['load_average']:.1f} while it ran)")
+    print("  wall clock; in brackets per CPU second (all threads), which a busy machine does not change")
+    print(f"  MFCC (resample + 40 cepstra)    {r['mfcc_x_realtime']:8.0f} x real time  "
+          f"({r['mfcc_x_realtime_per_cpu_s']:.0f} x per CPU s)")
+    print(f"  AAM encode                      {r['encode_x_realtime']:8.1f} x real time  ({r['encode_fps']:.0f} frames/s; "
+          f"{r['encode_fps_per_cpu_s']:.0f} per CPU s)")
+    print(f"  render + H.264/AAC encode       {r['render_x_realtime']:8.1f} x real time  ({r['render_fps']:.0f} frames/s; "
+          f"{r['render_fps_per_cpu_s']:.0f} per CPU s)")
+    return 0

@@ -1,0 +1,123 @@
+"""AAM parameters back to browser-playable video: ``python -m synthesis render``.
+
+Every clip, ground truth or predicted, goes through :func:`render_clip`, so every condition is drawn by
+the same AAM renderer and encoded with the same settings (those of :func:`synthesis.media.write_mp4`:
+H.264 yuv420p + AAC, both streams from time 0, no metadata beyond what playback needs).
+"""
+from __future__ import annotations
+
+import os
+import queue
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from .aam import AAM
+from .media import frame_count, write_mp4
+
+
+class RenderError(ValueError):
+    """Parameters or audio that cannot be rendered; the message names the file or value and the reason."""
+
+
+def check_params(aam: AAM, params: np.ndarray, *, name: str = "parameters") -> np.ndarray:
+    """``params`` as (frames, aam.n_params) float32, or :class:`RenderError` saying what was expected."""
+    params = np.asarray(params)
+    if params.ndim != 2 or params.shape[1] != aam.n_params or len(params) == 0:
+        raise RenderError(f"{name}: shape {params.shape} does not fit the AAM ({aam.n_params} parameters): "
+                          f"expected (frames, {aam.n_params})")
+    if not np.issubdtype(params.dtype, np.number) or not np.isfinite(params).all():
+        raise RenderError(f"{name}: holds NaN, infinite or non-numeric values")
+    return params.astype(np.float32)
+
+
+def _prefetch(frames, depth: int = 8):
+    """Iterate ``frames`` in a worker thread, so drawing (OpenCV, numpy: GIL released) overlaps encoding."""
+    q: queue.Queue = queue.Queue(depth)
+    done = object()
+    failure = []
+    stop = threading.Event()
+
+    def work():
+        try:
+            for f in frames:
+                if stop.is_set():
+                    return
+                q.put(f)
+        except BaseException as exc:  # re-raised in the consumer
+            failure.append(exc)
+        finally:
+            q.put(done)
+
+    t = threading.Thread(target=work, daemon=True)
+    t.start()
+    try:
+        while (f := q.get()) is not done:
+            yield f
+        if failure:
+            raise failure[0]
+    finally:
+        stop.set()
+        while t.is_alive():  # unblock a producer waiting on a full queue
+            try:
+                q.get_nowait()
+            except queue.Empty:
+                pass
+            t.join(0.01)
+
+
+def render_clip(aam: AAM, params: np.ndarray, audio: np.ndarray | None, rate: int | None, out_path: str | os.PathLike,
+                *, fps: int, name: str = "parameters") -> int:
+    """Render AAM parameters and mux them with ``audio`` into an MP4 (written atomically).
+
+    Parameters
+    ----------
+    aam : AAM
+    params : np.ndarray [shape=(frames, aam.n_params)], raw AAM units at ``fps``
+    audio : np.ndarray [shape=(n,) or (n, channels)] or None
+        The sound of the clip; it must last the parameters' frames within one frame
+        (:func:`synthesis.media.frame_count`).
+    rate : int, Hz
+    out_path : path of the .mp4
+    fps : int, video frames per second
+    name : str
+        What to call the parameters in error messages (a file name).
+
+    Returns
+    -------
+    int : frames written
+    """
+    params = check_params(aam, params, name=name)
+    if audio is not None:
+        if not rate:
+            raise RenderError("audio given without its rate")
+        expected = frame_count(len(audio) / rate, fps)
+        if abs(expected - len(params)) > 1:
+            raise RenderError(f"{name}: {len(params)} frames, but the audio ({len(audio) / rate:.3f} s at {fps} fps) "
+                              f"needs {expected}")
+    return write_mp4(out_path, _prefetch(aam.render_many(params)), fps=fps, audio=audio, rate=rate)
+
+
+def cmd_render(args) -> int:
+    from .corpus import Corpus
+    from .media import read_audio
+
+    corpus = Corpus(args.corpus)
+    aam = AAM.load(corpus.aam_path)
+    path = Path(args.params)
+    if not path.is_file():
+        raise RenderError(f"{path}: no such parameter file")
+    try:
+        params = np.load(path, allow_pickle=False)
+    except Exception as exc:
+        raise RenderError(f"{path}: not a .npy array ({exc})") from exc
+    try:
+        check_params(aam, params, name=str(path))
+    except RenderError as exc:
+        raise RenderError(f"{exc} (the AAM of {corpus.aam_path})") from None
+    audio, rate = read_audio(args.audio)
+    n = render_clip(aam, params, audio, rate, args.out, fps=corpus.fps, name=str(path))
+    print(f"{args.out}: {n} frames at {corpus.fps} fps, {len(audio) / rate:.2f} s of audio", file=sys.stderr)
+    return 0
