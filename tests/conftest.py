@@ -60,3 +60,21 @@ def _tiny_corpus_cache():
     cache = repo / "work" / ".test-cache"
     cache.mkdir(parents=True, exist_ok=True)
     return cache / f"tiny-{h.hexdigest()[:16]}"
+
+
+# ---- features (issue 3): the tiny corpus with mfcc.npy, visual.npy and aam.npz -------------------------
+@pytest.fixture(scope="session")
+def tiny_features(tiny_corpus, tmp_path_factory):
+    """A copy of ``tiny_corpus`` with features extracted (``python -m synthesis features``), built once.
+
+    Each utterance gains ``mfcc.npy`` (frames at 100 Hz, 40) and ``visual.npy`` (video frames, n_params);
+    the root gains ``aam.npz`` (fitted on the 4 training sentences) and ``features.json``. Read-only.
+    """
+    import shutil
+
+    from synthesis.features import extract_features
+
+    root = tmp_path_factory.mktemp("tiny_features") / "tiny_features"
+    shutil.copytree(tiny_corpus, root)
+    extract_features(root, workers=1, progress=False)
+    return root
