@@ -55,3 +55,22 @@ def test_create_experimenter_takes_the_password_from_the_environment(monkeypatch
     printed = out.rsplit("password: ", 1)[1].strip()
     user.refresh_from_db()
     assert user.check_password(printed) and get_user_model().objects.count() == 1
+
+
+def test_replace_swaps_the_sentences_until_participants_arrive(tmp_path, media_root, django_capture_on_commit_callbacks):
+    first = write_bundle(tmp_path / "a.zip", manifest_for(2, prefix="v1"))
+    second = write_bundle(tmp_path / "b.zip", manifest_for(3, prefix="v1"))  # same ids, a new build
+    call_command("import_sentence_set", str(first), study="x", open=True)
+    old_clips = set((media_root / "clips").iterdir())
+    with pytest.raises(CommandError, match=r"already has sentences \['v1-001', 'v1-002'\]"):
+        call_command("import_sentence_set", str(second), study="x")
+    with django_capture_on_commit_callbacks(execute=True):
+        call_command("import_sentence_set", str(second), study="x", replace=True)
+    study = Study.objects.get()
+    assert study.sentences.count() == 3 and study.sentence_sets.count() == 1
+    new_clips = set((media_root / "clips").iterdir())
+    assert len(new_clips) == 9 and not (old_clips & new_clips)  # the old files are gone
+    services.participant_start(study=study)
+    with pytest.raises(CommandError, match="has 1 participants; its sentences cannot be replaced"):
+        call_command("import_sentence_set", str(first), study="x", replace=True)
+    assert set((media_root / "clips").iterdir()) == new_clips and study.sentences.count() == 3

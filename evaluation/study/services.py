@@ -70,8 +70,11 @@ def _messages(exc) -> list[str]:
 
 
 def study_import_bundle(*, slug: str, zip_path: str | Path, open_study: bool = False,
-                        source_filename: str = "") -> SentenceSet:
+                        source_filename: str = "", replace: bool = False) -> SentenceSet:
     """Add the sentence set in the bundle at ``zip_path`` to study ``slug``, creating the study if new.
+
+    ``replace``: the bundle's set replaces the study's sentence sets instead, which is refused once
+    the study has participants (their trials point at the old clips).
 
     All or nothing: a refused bundle (:class:`BundleError`) leaves the database and the media folder
     as they were. The clips are checked and cleaned before the transaction, which only moves them.
@@ -89,6 +92,8 @@ def study_import_bundle(*, slug: str, zip_path: str | Path, open_study: bool = F
             elif open_study and not study.is_open:
                 study.is_open = True
                 study.save(update_fields=["is_open"])
+            if replace:
+                _remove_sentence_sets(study)
             sentence_set = _add_sentence_set(study, bundle, source_filename, moved)
         log.info("study %s: imported %r, %d sentences", slug, bundle.name, len(bundle.sentences))
         return sentence_set
@@ -98,6 +103,17 @@ def study_import_bundle(*, slug: str, zip_path: str | Path, open_study: bool = F
         raise
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
+
+
+def _remove_sentence_sets(study: Study) -> None:
+    people = study.participants.count()
+    if people:
+        raise BundleError(f"study {study.slug!r} has {people} participants; its sentences cannot be replaced "
+                          "(their responses point at them): import into a new study instead")
+    old_files = [clip.path for clip in Clip.objects.filter(sentence__study=study)]
+    study.sentence_sets.all().delete()
+    # the old clips go only once the replacement is committed
+    transaction.on_commit(lambda: [path.unlink(missing_ok=True) for path in old_files])
 
 
 def _add_sentence_set(study: Study, bundle: Bundle, source_filename: str, moved: list[Path]) -> SentenceSet:

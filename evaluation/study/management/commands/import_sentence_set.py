@@ -13,12 +13,15 @@ class Command(BaseCommand):
         parser.add_argument("bundle", type=Path, help="the study bundle, a .zip")
         parser.add_argument("--study", required=True, help="the study's slug (its URL is /s/SLUG/)")
         parser.add_argument("--open", action="store_true", help="open the study to participants")
+        parser.add_argument("--replace", action="store_true",
+                            help="replace the study's sentence sets (refused once it has participants)")
 
-    def handle(self, *args, bundle: Path, study: str, open: bool, **options):
+    def handle(self, *args, bundle: Path, study: str, open: bool, replace: bool, **options):
         if not bundle.is_file():
             raise CommandError(f"{bundle}: no such file")
         try:
-            sentence_set = study_import_bundle(slug=study, zip_path=bundle, open_study=open, source_filename=bundle.name)
+            sentence_set = study_import_bundle(slug=study, zip_path=bundle, open_study=open, source_filename=bundle.name,
+                                               replace=replace)
         except (BundleError, InvalidInput) as exc:
             raise CommandError(f"{bundle}: refused: {exc}") from None
         s = sentence_set.study
