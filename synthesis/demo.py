@@ -97,7 +97,10 @@ def cmd_demo(args) -> int:
     if stamp.exists() and json.loads(stamp.read_text()).get("bundle_sha256") == digest:
         _skip("import study", f"{bundle} already imported into study '{STUDY_SLUG}'", log)
     else:
-        _run("import study", manage + ["import_sentence_set", str(bundle), "--study", STUDY_SLUG, "--open"], log)
+        # a changed bundle replaces the study's earlier set (refused once participants have answered)
+        replace = ["--replace"] if stamp.exists() else []
+        _run("import study", manage + ["import_sentence_set", str(bundle), "--study", STUDY_SLUG, "--open",
+                                       *replace], log)
         stamp.write_text(json.dumps({"bundle_sha256": digest, "study": STUDY_SLUG}))
     account_stamp = work / "experimenter-created"
     if account_stamp.exists() and not os.environ.get("EXPERIMENTER_PASSWORD"):
