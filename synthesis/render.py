@@ -121,3 +121,38 @@ def cmd_render(args) -> int:
     n = render_clip(aam, params, audio, rate, args.out, fps=corpus.fps, name=str(path))
     print(f"{args.out}: {n} frames at {corpus.fps} fps, {len(audio) / rate:.2f} s of audio", file=sys.stderr)
     return 0
+
+
+def contact_sheet(clips: dict[str, str | os.PathLike], out_png: str | os.PathLike, *, n: int = 8,
+                  title: str | None = None) -> None:
+    """A PNG of ``n`` evenly spaced frames of each clip, one row per clip, labelled with their times.
+
+    ``clips`` maps a row label ("recorded", "rendered GT") to an MP4; the rows share frame indices.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .media import atomic_path, probe_mp4, read_video_frames
+
+    rows = {label: read_video_frames(path) for label, path in clips.items()}
+    fps = probe_mp4(next(iter(clips.values())), count_frames=False).fps or 30
+    length = min(len(f) for f in rows.values())
+    picks = np.unique(np.linspace(0, length - 1, n).round().astype(int))
+    fig, axes = plt.subplots(len(rows), len(picks), figsize=(1.6 * len(picks), 1.75 * len(rows) + 0.4), squeeze=False)
+    for r, (label, frames) in enumerate(rows.items()):
+        for c, k in enumerate(picks):
+            ax = axes[r, c]
+            ax.imshow(frames[k])
+            ax.set_xticks([]), ax.set_yticks([])
+            if r == 0:
+                ax.set_title(f"{k / fps:.2f} s", fontsize=8)
+            if c == 0:
+                ax.set_ylabel(label, fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    with atomic_path(out_png, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=100, format="png")
+    plt.close(fig)
