@@ -189,6 +189,45 @@ def frame_ranges(phones: list[Phone], n_frames: int) -> list[tuple[str, int, int
 
 
 # ------------------------------------------------------------------------------------------- Gaussians
+class GaussianBank:
+    """Full-covariance Gaussians prepared for evaluating many frames at once.
+
+    ``log N(x; mu, Sigma) = -1/2 (x^T P x - 2 mu^T P x + mu^T P mu + log|Sigma| + d log 2 pi)`` with
+    ``P = Sigma^-1``: the quadratic term of all Gaussians is one matrix product of the frames' outer
+    products (upper triangle, (frames, d(d+1)/2)) with the stacked precisions, which BLAS does far faster
+    than one small product per Gaussian.
+
+    Parameters
+    ----------
+    means : np.ndarray [shape=(G, d)]
+    covars : np.ndarray [shape=(G, d, d)], symmetric positive definite
+    """
+
+    def __init__(self, means: np.ndarray, covars: np.ndarray):
+        G, d = means.shape
+        chol = np.linalg.cholesky(covars)  # Sigma = L L^T; fails loudly if not positive definite
+        eye = np.broadcast_to(np.eye(d), covars.shape)
+        prec = np.linalg.solve(np.swapaxes(chol, 1, 2), np.linalg.solve(chol, eye))  # (G, d, d)
+        self.iu = np.triu_indices(d)
+        scale = np.where(self.iu[0] == self.iu[1], 1.0, 2.0)  # off-diagonal terms appear twice
+        self.quad = (prec[:, self.iu[0], self.iu[1]] * scale).T  # (d(d+1)/2, G)
+        self.lin = np.einsum("gij,gj->ig", prec, means)  # (d, G): P mu
+        log_det = 2 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(1)
+        self.const = -0.5 * (np.einsum("gi,ig->g", means, self.lin) + log_det + d * LOG_2PI)  # (G,)
+
+    def logpdf(self, x: np.ndarray, subset: np.ndarray | None = None) -> np.ndarray:
+        """(frames, G) log-densities of frames ``x`` (frames, d), or (frames, len(subset)) of a subset."""
+        quad, lin, const = self.quad, self.lin, self.const
+        if subset is not None:
+            quad, lin, const = quad[:, subset], lin[:, subset], const[subset]
+        out = np.empty((len(x), quad.shape[1]))
+        for s in range(0, len(x), 2048):  # bound the (chunk, d(d+1)/2) outer products
+            xc = x[s: s + 2048]
+            outer = xc[:, self.iu[0]] * xc[:, self.iu[1]]
+            out[s: s + 2048] = -0.5 * (outer @ quad) + xc @ lin + const
+        return out
+
+
 def gaussian_logpdf(x: np.ndarray, means: np.ndarray, covars: np.ndarray) -> np.ndarray:
     """log N(x_t; mu_g, Sigma_g) for every frame and Gaussian.
 
@@ -202,17 +241,7 @@ def gaussian_logpdf(x: np.ndarray, means: np.ndarray, covars: np.ndarray) -> np.
     -------
     np.ndarray [shape=(frames, G)]
     """
-    chol = np.linalg.cholesky(covars)  # (G, d, d), Sigma = L L^T
-    # z = L^-1 (x - mu); applied to all frames with one batched triangular inverse and matmul
-    linv = np.linalg.inv(chol)  # (G, d, d)
-    log_det = 2 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(1)  # (G,)
-    d = x.shape[1]
-    out = np.empty((len(x), len(means)))
-    for s in range(0, len(x), 4096):  # bound the (G, chunk, d) temporary
-        xc = x[s: s + 4096]
-        z = np.matmul(xc[None], linv.transpose(0, 2, 1)) - np.matmul(means[:, None], linv.transpose(0, 2, 1))
-        out[s: s + 4096] = (-0.5 * (np.einsum("gtd,gtd->gt", z, z) + log_det[:, None] + d * LOG_2PI)).T
-    return out
+    return GaussianBank(means, covars).logpdf(x)
 
 
 def _logsumexp(a: np.ndarray, axis: int) -> np.ndarray:
@@ -257,20 +286,22 @@ def chain_forward_backward(log_b: np.ndarray, lengths: np.ndarray, log_self: np.
     alpha = np.full((B, L, N), NEG_INF)
     alpha[:, 0, 0] = log_b[:, 0, 0]
     nxt = np.concatenate([np.full((B, 1), NEG_INF), log_next[:, :-1]], axis=1)  # into j from j-1
+    move = np.full((B, N), NEG_INF)  # arriving from the previous state (none into state 0)
     for t in range(1, L):
-        stay = alpha[:, t - 1] + log_self
-        move = np.concatenate([np.full((B, 1), NEG_INF), alpha[:, t - 1, :-1]], axis=1) + nxt
-        alpha[:, t] = np.logaddexp(stay, move) + log_b[:, t]
+        np.add(alpha[:, t - 1, :-1], nxt[:, 1:], out=move[:, 1:])
+        alpha[:, t] = np.logaddexp(alpha[:, t - 1] + log_self, move) + log_b[:, t]
     rows = np.arange(B)
     loglik = _logsumexp(alpha[rows, lengths - 1] + log_end, axis=1)
     beta = np.full((B, L, N), NEG_INF)
+    ends_at = lengths - 1
+    inner = np.full((B, N), NEG_INF)
+    ahead = np.full((B, N), NEG_INF)  # leaving to the next state (none from the last)
     for t in range(L - 1, -1, -1):
         if t < L - 1:
             e = log_b[:, t + 1] + beta[:, t + 1]  # (B, N)
-            inner = np.logaddexp(log_self + e, log_next + np.concatenate([e[:, 1:], np.full((B, 1), NEG_INF)], 1))
-        else:
-            inner = np.full((B, N), NEG_INF)
-        beta[:, t] = np.where((t == lengths - 1)[:, None], log_end, inner)
+            np.add(log_next[:, :-1], e[:, 1:], out=ahead[:, :-1])
+            inner = np.logaddexp(log_self + e, ahead)
+        beta[:, t] = np.where((t == ends_at)[:, None], log_end, inner)
     valid = (np.arange(L)[None, :] < lengths[:, None])[:, :, None]
     with np.errstate(invalid="ignore"):
         gamma = np.where(valid, np.exp(alpha + beta - loglik[:, None, None]), 0.0)
@@ -581,6 +612,8 @@ class HMMIModel:
         self._log_self = np.stack([u.log_self for u in units])  # (U, S)
         self._log_next = np.stack([u.log_next for u in units])  # (U, S)
         Da = self.n_audio
+        self._bank_joint = GaussianBank(self._means, self._covars)
+        self._bank_audio = GaussianBank(self._means[:, :Da], self._covars[:, :Da, :Da])
         prec = np.linalg.inv(self._covars)
         self._p_vv = prec[:, Da:, Da:]  # (G, V, V)
         self._p_va = prec[:, Da:, :Da]  # (G, V, Da)
@@ -598,8 +631,10 @@ class HMMIModel:
         U, S, M = self._log_w.shape
         units = np.arange(U) if units is None else units
         g = (units[:, None] * S * M + np.arange(S * M)[None]).ravel()
-        d = self.n_audio if audio_only else x.shape[1]
-        lp = gaussian_logpdf(x[:, :d], self._means[g, :d], self._covars[g][:, :d, :d])
+        if audio_only:
+            lp = self._bank_audio.logpdf(x[:, :self.n_audio], g)
+        else:
+            lp = self._bank_joint.logpdf(x, g)
         lbm = lp.reshape(len(x), len(units), S, M) + self._log_w[units][None]
         return _logsumexp(lbm, 3), lbm
 
@@ -743,7 +778,8 @@ class HMMIModel:
             keep = np.flatnonzero(post.max(0) > 1e-12)
             w = post[:, keep]  # (T, G')
             lhs = np.tensordot(w, p_vv[keep], axes=1)  # (T, V, V)
-            rhs = w @ c[keep] - np.einsum("tg,tgv->tv", w, np.tensordot(a, p_va[keep], axes=([1], [2])))
+            mix_p_va = (w @ p_va[keep].reshape(len(keep), -1)).reshape(T, V, Da)  # (T, V, Da)
+            rhs = w @ c[keep] - np.einsum("tvd,td->tv", mix_p_va, a)
             return np.linalg.solve(lhs, rhs[..., None])[..., 0]
 
         _, post = e_step(a, audio_only=True)
