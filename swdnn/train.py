@@ -65,8 +65,16 @@ def default_device() -> str:
 
 
 def normaliser_for(recordings: list[Recording]) -> Normaliser:
-    return Normaliser.fit(np.concatenate([r.mfcc for r in recordings]),
-                          np.concatenate([r.visual for r in recordings]))
+    """Training statistics: MFCCs over all frames (the audio windows reach into the silence), AAM
+    parameters over the speech frames (the targets), so that z = 0 is the training mean the paper's
+    "always the mean" baseline predicts and that baseline scores an MSE of about 1."""
+    speech = [r.visual if r.speech is None else r.visual[r.speech] for r in recordings]
+    return Normaliser.fit(np.concatenate([r.mfcc for r in recordings]), np.concatenate(speech))
+
+
+def mean_baseline_mse(data: WindowedData) -> float:
+    """Validation MSE of always predicting the training mean (z = 0) over the speech frames, z-scored."""
+    return float(np.mean(np.square(data.visual[data.frame[data.speech]].astype(np.float64))))
 
 
 def _z(data: WindowedData, norm: Normaliser) -> WindowedData:
@@ -112,8 +120,10 @@ def fit(
     checkpoint : path or None; written after every epoch, and resumed from when it exists and was made
         with the same configuration and data
     progress : callable or None; called once before the first epoch (with ``start`` True, the epochs
-        already done, more than 0 when resumed, ``train_samples`` and ``val_frames``) and after every epoch, with a dict of ``epoch`` (done),
-        ``epochs``, ``train_mse``, ``val_mse``, ``best_val_mse``, ``best_epoch``
+        already done, more than 0 when resumed, ``train_samples``, ``val_frames`` and
+        ``val_mse_of_mean``, the score of always predicting the training mean) and after every epoch,
+        with a dict of ``epoch`` (done), ``epochs``, ``train_mse``, ``val_mse``, ``best_val_mse``,
+        ``best_epoch``
     """
     if not train:
         raise TrainError("no training recordings")
@@ -167,7 +177,8 @@ def fit(
     if progress:
         last = state["history"][-1] if state["history"] else {"train_mse": None, "val_mse": None}
         progress({**last, "epoch": state["epoch"], "epochs": train_config.epochs, "start": True, **_best(state),
-                  "train_samples": len(train_data), "val_frames": int(val_data.speech.sum())})
+                  "train_samples": len(train_data), "val_frames": int(val_data.speech.sum()),
+                  "val_mse_of_mean": mean_baseline_mse(val_data)})
     while state["epoch"] < train_config.epochs:
         if train_config.patience and state["epoch"] - state["best_epoch"] >= train_config.patience:
             break

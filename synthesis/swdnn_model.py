@@ -292,7 +292,8 @@ class EpochBar:
             self.bar = tqdm(total=r["epochs"], initial=r["epoch"], desc=self.desc, unit="epoch", **self.kw)
             if "train_samples" in r and self.kw.get("leave", True):
                 self.bar.write(f"{r['train_samples']} training samples (speech frames), {r['val_frames']} "
-                               f"validation speech frames" + (f"; resumed after epoch {r['epoch']}" if r["epoch"] else ""))
+                               f"validation speech frames (always predicting the training mean scores "
+                               f"{r['val_mse_of_mean']:.4f})" + (f"; resumed after epoch {r['epoch']}" if r["epoch"] else ""))
         else:
             self.bar.update(r["epoch"] - self.bar.n)
         if r.get("val_mse") is not None:
