@@ -61,6 +61,7 @@ def test_a_second_run_redoes_only_what_is_missing(tiny_features, tmp_path):
     assert c.aam_path.stat().st_mtime_ns == aam_before
 
 
+@pytest.mark.slow
 def test_another_aam_makes_every_file_again(tiny_features, tmp_path):
     root = tmp_path / "c"
     shutil.copytree(tiny_features, root)
@@ -85,6 +86,7 @@ def test_it_refuses_a_corpus_that_corpus_check_fails(tiny_corpus, tmp_path, caps
     assert "landmarks.npy: missing" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_bench_reports_speeds_as_multiples_of_real_time(tiny_features):
     r = bench(Corpus(tiny_features), utterances=2)
     assert r["utterances"] == 2 and r["frames"] > 0
