@@ -124,6 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("corpus", metavar="CORPUS")
         p.add_argument("--out", default=None, metavar="DIR", help="results folder (default: CORPUS/experiments/" + name + ")")
         p.add_argument("--epochs", type=int, default=20, help="epochs per cell (the paper's selection budget)")
+        if name != "search":
+            p.add_argument("--lr", type=float, default=1e-4, help="learning rate of every cell (the paper's 1e-4)")
         p.add_argument("--seed", type=int, default=0)
         if name == "search":
             p.add_argument("--trials", type=int, default=20)

@@ -158,16 +158,16 @@ def window_cells(audio_windows=AUDIO_WINDOWS, visual_windows=VISUAL_WINDOWS, fps
             if visual_window_ms(v, fps) <= audio_window_ms(a) + 1e-9]
 
 
-def experiment_windows(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int = 0,
+def experiment_windows(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int = 0, lr: float = 1e-4,
                        base: SWDNNConfig = SWDNNConfig(), audio_windows=AUDIO_WINDOWS,
                        visual_windows=VISUAL_WINDOWS, device: str | None = None) -> list[dict]:
     """Table 1: validation MSE for each audio x visual window; writes results.csv, table1.csv, table1.png."""
     train, val = _load(corpus)
     base = replace(base, fps=corpus.fps)
     cells = window_cells(audio_windows, visual_windows, corpus.fps)
-    rows = run_cells(out, _settings("windows", corpus, epochs, seed, base, audio_windows=list(audio_windows),
+    rows = run_cells(out, _settings("windows", corpus, epochs, seed, base, lr=lr, audio_windows=list(audio_windows),
                                     visual_windows=list(visual_windows)),
-                     cells, _trainer(train, val, base, TrainConfig(epochs=epochs, seed=seed), device),
+                     cells, _trainer(train, val, base, TrainConfig(epochs=epochs, seed=seed, lr=lr), device),
                      desc="Table 1 cells")
     best = min(rows, key=lambda r: r["val_mse"])
     with (out / "table1.csv").open("w", newline="") as f:
@@ -179,7 +179,7 @@ def experiment_windows(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int
                        [(f"{cell[a]['val_mse']:.4f}" + (" *" if cell[a] is best else "")) if a in cell else ""
                         for a in audio_windows])
     _plot_table1(rows, audio_windows, visual_windows, best, out / "table1.png",
-                 title=f"Table 1: validation MSE (z-scored), {corpus.name}, {epochs} epochs per cell",
+                 title=f"Table 1: validation MSE (z-scored), {corpus.name}, {epochs} epochs per cell, lr {lr:g}",
                  fps=corpus.fps)
     print((out / "table1.csv").read_text().replace(",", "\t"))
     print(f"best: audio window {best['audio_window']} frames ({audio_window_ms(best['audio_window'])} ms), "
@@ -188,14 +188,15 @@ def experiment_windows(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int
     return rows
 
 
-def experiment_mfcc(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int = 0,
+def experiment_mfcc(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int = 0, lr: float = 1e-4,
                     base: SWDNNConfig = SWDNNConfig(), n_mfccs=N_MFCCS, device: str | None = None) -> list[dict]:
     """Figure 1: validation MSE against the number of MFCCs (340 ms / 100 ms windows by default)."""
     train, val = _load(corpus)
     base = replace(base, fps=corpus.fps)
     cells = [{"n_mfcc": n} for n in n_mfccs]
-    rows = run_cells(out, _settings("mfcc", corpus, epochs, seed, base, n_mfccs=list(n_mfccs)), cells,
-                     _trainer(train, val, base, TrainConfig(epochs=epochs, seed=seed), device), desc="Figure 1 cells")
+    rows = run_cells(out, _settings("mfcc", corpus, epochs, seed, base, lr=lr, n_mfccs=list(n_mfccs)), cells,
+                     _trainer(train, val, base, TrainConfig(epochs=epochs, seed=seed, lr=lr), device),
+                     desc="Figure 1 cells")
     best = min(rows, key=lambda r: r["val_mse"])
     import matplotlib
 
@@ -209,7 +210,8 @@ def experiment_mfcc(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int = 
     ax.set_xlabel("number of MFCCs N")
     ax.set_ylabel("validation MSE (z-scored)")
     ax.set_xticks([r["n_mfcc"] for r in rows])
-    ax.set_title(f"Figure 1: {corpus.name}, windows {base.audio_window}/{base.visual_window}, {epochs} epochs",
+    ax.set_title(f"Figure 1: {corpus.name}, windows {base.audio_window}/{base.visual_window}, {epochs} epochs, "
+                 f"lr {lr:g}",
                  fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend()
@@ -338,7 +340,7 @@ def _check_epochs(args) -> None:
 def cmd_windows(args) -> int:
     _check_epochs(args)
     t0 = time.time()
-    experiment_windows(Corpus(args.corpus), _out(args, "windows"), epochs=args.epochs, seed=args.seed)
+    experiment_windows(Corpus(args.corpus), _out(args, "windows"), epochs=args.epochs, seed=args.seed, lr=args.lr)
     print(f"{time.time() - t0:.0f} s; results in {_out(args, 'windows')}")
     return 0
 
@@ -346,7 +348,7 @@ def cmd_windows(args) -> int:
 def cmd_mfcc(args) -> int:
     _check_epochs(args)
     t0 = time.time()
-    experiment_mfcc(Corpus(args.corpus), _out(args, "mfcc"), epochs=args.epochs, seed=args.seed)
+    experiment_mfcc(Corpus(args.corpus), _out(args, "mfcc"), epochs=args.epochs, seed=args.seed, lr=args.lr)
     print(f"{time.time() - t0:.0f} s; results in {_out(args, 'mfcc')}")
     return 0
 
