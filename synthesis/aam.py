@@ -7,7 +7,9 @@ Three linear models, after Cootes, Edwards and Taylor (1998):
    describe articulation, not head pose. PCA: ``s = s0 + b_s @ shape_components_``.
 2. **Appearance.** Every frame is warped into ``s0`` by a piecewise-affine warp over the Delaunay
    triangulation of ``s0`` (each reference pixel keeps its triangle and barycentric coordinates, so the
-   warp is one ``cv2.remap``), and the shape-free textures get a PCA:
+   warp is one ``cv2.remap``), and the shape-free textures get a PCA. The mesh is the landmarks plus
+   one point outside each vertex of their convex hull (``AAMConfig.margin``), so the face's outline
+   against its surround (the jaw line against the neck) is inside the model rather than at its edge:
    ``a = a0 + b_a @ texture_components_``.
 3. **Combined.** ``b = [r * b_s, b_a]`` with ``r**2`` = total appearance variance / total shape variance,
    so a pixel of shape weighs like a grey level of texture; a third PCA gives ``y = b @ Q`` of at most
@@ -28,7 +30,7 @@ from typing import Iterable
 
 import numpy as np
 
-FORMAT = 1
+FORMAT = 2  # 2: the mesh has margin points outside the landmarks' hull
 
 
 class AAMError(ValueError):
@@ -45,12 +47,17 @@ class AAMConfig:
     max_dims: int = 47  # at most this many combined parameters (the paper's 47)
     max_frames: int = 1500  # training frames (evenly spaced) that enter the appearance and combined PCAs
     procrustes_iterations: int = 10
+    # The mesh reaches this far (a share of the shape's RMS radius, ~10 px on the demo face) beyond the
+    # landmarks' convex hull, so the edge of the face (the jaw line against the neck) is modelled too.
+    margin: float = 0.2
 
     def __post_init__(self):
         for name in ("shape_variance", "appearance_variance", "combined_variance"):
             v = getattr(self, name)
             if not 0 < v <= 1:
                 raise AAMError(f"{name}={v} must be in (0, 1]")
+        if not 0 <= self.margin <= 1:
+            raise AAMError(f"margin={self.margin} must be in [0, 1]")
         for name in ("max_dims", "max_frames", "procrustes_iterations"):
             if getattr(self, name) < 1:
                 raise AAMError(f"{name}={getattr(self, name)} must be at least 1")
@@ -89,6 +96,29 @@ def _apply(shape: np.ndarray, transform) -> np.ndarray:
 def _invert(transform):
     scale, rot, t = transform
     return 1.0 / scale, rot.T, -(t @ rot) / scale
+
+
+def hull_margin(landmarks: np.ndarray, hull: np.ndarray, margin: float) -> np.ndarray:
+    """Points ``margin`` x the shape's RMS radius outside each hull vertex, along the hull's outward normal.
+
+    Parameters
+    ----------
+    landmarks : np.ndarray [shape=(..., points, 2)]
+    hull : np.ndarray [shape=(h,)], indices of the convex hull's vertices in order
+    margin : float, share of the RMS distance of the points from their centroid
+
+    Returns
+    -------
+    np.ndarray [shape=(..., h, 2)]
+    """
+    pts = landmarks[..., hull, :]
+    centroid = landmarks.mean(-2, keepdims=True)
+    radius = np.sqrt(((landmarks - centroid) ** 2).sum(-1).mean(-1))[..., None, None]
+    tangent = np.roll(pts, -1, axis=-2) - np.roll(pts, 1, axis=-2)
+    normal = np.stack([tangent[..., 1], -tangent[..., 0]], axis=-1)
+    normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-9)
+    outward = np.sign(((pts - centroid) * normal).sum(-1, keepdims=True))
+    return pts + margin * radius * normal * np.where(outward == 0, 1, outward)
 
 
 def procrustes_mean(shapes: np.ndarray, iterations: int = 10) -> np.ndarray:
@@ -150,8 +180,9 @@ def _triangle_affines(dst: np.ndarray, src: np.ndarray, triangles: np.ndarray):
 class AAM:
     """An Active Appearance Model; build with :meth:`fit` or :meth:`load`.
 
-    Learned state (names ending in ``_``): ``mean_shape_`` (points, 2) px on the canvas, ``shape_components_``
-    (k_s, 2 * points), ``triangles_`` (T, 3), the reference pixels ``pixels_`` (n_pix, 2) (x, y) with their
+    Learned state (names ending in ``_``): ``mean_shape_`` (points + hull, 2) px on the canvas (the
+    ``n_landmarks_`` landmarks, then one margin point outside each hull vertex ``hull_``), ``shape_components_``
+    (k_s, 2 * (points + hull)), ``triangles_`` (T, 3), the reference pixels ``pixels_`` (n_pix, 2) (x, y) with their
     ``pixel_vertices_`` (n_pix, 3) and ``barycentric_`` (n_pix, 3), ``mean_texture_`` (n_pix * 3,) RGB,
     ``texture_components_`` (k_a, n_pix * 3), ``shape_weight_`` r, ``combined_components_`` (n_params,
     k_s + k_a), ``mean_frame_`` (h, w, 3) uint8 and the variances of each PCA.
@@ -185,11 +216,17 @@ class AAM:
         if n < 2:
             raise AAMError(f"an AAM needs at least 2 training frames, got {n}")
 
-        # 1. shape: reference s0 = the Procrustes mean at the mean pose; every frame aligned onto it
+        # 1. shape: reference s0 = the Procrustes mean at the mean pose; every frame aligned onto it. The
+        # mesh's shape is the landmarks plus margin points outside their hull (derived, not tracked).
+        from scipy.spatial import ConvexHull
+
         mean = procrustes_mean(landmarks, cfg.procrustes_iterations)
         s0 = _apply(mean, similarity(mean, landmarks.mean(0)))
-        aligned = np.stack([_apply(s, similarity(s, s0)) for s in landmarks])  # (n, p, 2)
-        d_shape = (aligned - s0).reshape(n, 2 * p)
+        self.hull_ = ConvexHull(s0).vertices.astype(np.int32) if cfg.margin > 0 else np.zeros(0, np.int32)
+        self.n_landmarks_ = p
+        s0 = self._augment(s0)
+        aligned = np.stack([_apply(self._augment(s), similarity(s, s0[:p])) for s in landmarks])  # (n, p + h, 2)
+        d_shape = (aligned - s0).reshape(n, -1)
         self.shape_components_, self.shape_variances_, self.shape_share_ = _pca(d_shape, cfg.shape_variance)
         self.mean_shape_ = s0.astype(np.float32)
 
@@ -215,7 +252,7 @@ class AAM:
                 h_w = frame.shape[:2]
                 self._set_reference_pixels(tri, h_w)
             frame_sum = frame.astype(np.float64) if frame_sum is None else frame_sum + frame
-            textures.append(self._sample(frame, landmarks[i]))
+            textures.append(self._sample(frame, self._augment(landmarks[i])))
             count += 1
         if count != n:
             raise AAMError(f"got {count} frames for {n} landmark frames")
@@ -236,6 +273,12 @@ class AAM:
             b, cfg.combined_variance, cfg.max_dims)
         self._prepare()
         return self
+
+    def _augment(self, landmarks: np.ndarray) -> np.ndarray:
+        """(..., points, 2) landmarks -> (..., points + hull, 2): the mesh's vertices."""
+        if not len(self.hull_):
+            return landmarks
+        return np.concatenate([landmarks, hull_margin(landmarks, self.hull_, self.config.margin)], axis=-2)
 
     @staticmethod
     def _check_frame(frame, h_w):
@@ -312,9 +355,9 @@ class AAM:
     def align(self, landmarks: np.ndarray):
         """The similarity transform taking a frame's landmarks (points, 2) onto the reference shape."""
         landmarks = np.asarray(landmarks, dtype=np.float64)
-        if landmarks.shape != self.mean_shape_.shape:
-            raise AAMError(f"landmarks must be {self.mean_shape_.shape}, got {landmarks.shape}")
-        return similarity(landmarks, self.mean_shape_.astype(np.float64))
+        if landmarks.shape != (self.n_landmarks_, 2):
+            raise AAMError(f"landmarks must be ({self.n_landmarks_}, 2), got {landmarks.shape}")
+        return similarity(landmarks, self.mean_shape_[: self.n_landmarks_].astype(np.float64))
 
     def encode(self, frame: np.ndarray, landmarks: np.ndarray) -> np.ndarray:
         """The AAM parameters of one frame.
@@ -333,19 +376,23 @@ class AAM:
     def encode_many(self, frames, landmarks: np.ndarray) -> np.ndarray:
         """The AAM parameters of a sequence of frames (frames, h, w, 3) with landmarks (frames, points, 2): (frames, n_params)."""
         landmarks = np.asarray(landmarks, np.float64)
-        if landmarks.ndim != 3 or landmarks.shape[1:] != self.mean_shape_.shape:
-            raise AAMError(f"landmarks must be (frames, {', '.join(map(str, self.mean_shape_.shape))}), "
-                           f"got {landmarks.shape}")
+        if landmarks.ndim != 3 or landmarks.shape[1:] != (self.n_landmarks_, 2):
+            raise AAMError(f"landmarks must be (frames, {self.n_landmarks_}, 2), got {landmarks.shape}")
         if len(frames) != len(landmarks):
             raise AAMError(f"{len(frames)} frames but {len(landmarks)} landmark frames")
-        d_shape = np.stack([(_apply(lm, self.align(lm)) - self.mean_shape_).reshape(-1) for lm in landmarks])
-        textures = np.stack([self._sample(self._check_frame(f, self.frame_size), lm.astype(np.float32))
-                             for f, lm in zip(frames, landmarks)])
+        full = self._augment(landmarks)
+        d_shape = np.stack([(_apply(m, self.align(lm)) - self.mean_shape_).reshape(-1) for lm, m in zip(landmarks, full)])
+        textures = np.stack([self._sample(self._check_frame(f, self.frame_size), m.astype(np.float32))
+                             for f, m in zip(frames, full)])
         textures -= self.mean_texture_
         return (d_shape.astype(np.float32) @ self._shape_to_y + textures @ self._texture_to_y).astype(np.float32)
 
     def shape(self, y: np.ndarray) -> np.ndarray:
         """Landmarks of ``y`` at the mean pose: (n_params,) -> (points, 2) px, or (frames, n_params) -> (frames, points, 2)."""
+        return self._mesh_shape(y)[..., : self.n_landmarks_, :]
+
+    def _mesh_shape(self, y: np.ndarray) -> np.ndarray:
+        """The mesh vertices of ``y`` (landmarks, then the margin points): (..., points + hull, 2) px."""
         y = self._check_params(y)
         return (self.mean_shape_.reshape(-1) + y @ self._y_to_shape).reshape(y.shape[:-1] + self.mean_shape_.shape)
 
@@ -368,7 +415,7 @@ class AAM:
         y = self._check_params(y)
         if y.ndim != 1:
             raise AAMError(f"render takes one vector ({self.n_params},), got shape {y.shape}; use render_many")
-        return self._warp(self._box_images(y[None])[0], self.shape(y))
+        return self._warp(self._box_images(y[None])[0], self._mesh_shape(y))
 
     def render_many(self, params: np.ndarray, *, chunk: int = 64):
         """Yield the (h, w, 3) uint8 frames of (frames, n_params) parameters; textures made in batches."""
@@ -377,11 +424,11 @@ class AAM:
             raise AAMError(f"AAM parameters must be (frames, {self.n_params}), got shape {params.shape}")
         for start in range(0, len(params), chunk):
             y = params[start : start + chunk]
-            for tex_img, shp in zip(self._box_images(y), self.shape(y)):
+            for tex_img, shp in zip(self._box_images(y), self._mesh_shape(y)):
                 yield self._warp(tex_img, shp)
 
     def paint(self, texture: np.ndarray, shape: np.ndarray) -> np.ndarray:
-        """Warp a shape-free texture (n_pix * 3,) onto ``shape`` (points, 2, canvas px) over the mean frame."""
+        """Warp a shape-free texture (n_pix * 3,) onto a mesh ``shape`` (points + hull, 2; canvas px) over the mean frame."""
         return self._warp(self._texture_images(np.asarray(texture, np.float32)[None])[0], np.asarray(shape))
 
     def _texture_images(self, textures: np.ndarray) -> np.ndarray:
@@ -446,9 +493,9 @@ class AAM:
         return ids, (x0, y0)
 
     def mesh_mask(self, landmarks: np.ndarray) -> np.ndarray:
-        """(h, w) bool: the pixels of the canvas inside the mesh of ``landmarks`` (points, 2)."""
+        """(h, w) bool: the pixels of the canvas inside the mesh (with its margin) of ``landmarks`` (points, 2)."""
         mask = np.zeros(self.frame_size, bool)
-        ids, (x0, y0) = self._triangle_ids(np.asarray(landmarks, np.float64))
+        ids, (x0, y0) = self._triangle_ids(self._augment(np.asarray(landmarks, np.float64)))
         if ids is not None:
             mask[y0 : y0 + ids.shape[0], x0 : x0 + ids.shape[1]] = ids > 0
         return mask
@@ -456,17 +503,17 @@ class AAM:
     def reconstruct(self, frame: np.ndarray, landmarks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``render(encode(frame))`` at the frame's own pose: (image (h, w, 3) uint8, landmarks (points, 2) px)."""
         y = self.encode(frame, landmarks)
-        shape = _apply(self.shape(y).astype(np.float64), _invert(self.align(landmarks)))
-        return self.paint(self.texture(y), shape), shape.astype(np.float32)
+        mesh = _apply(self._mesh_shape(y).astype(np.float64), _invert(self.align(landmarks)))
+        return self.paint(self.texture(y), mesh), mesh[: self.n_landmarks_].astype(np.float32)
 
     # ------------------------------------------------------------------------------------------ files
-    _ARRAYS = ("mean_shape_", "shape_components_", "shape_variances_", "triangles_", "pixels_", "pixel_vertices_",
+    _ARRAYS = ("mean_shape_", "hull_", "shape_components_", "shape_variances_", "triangles_", "pixels_", "pixel_vertices_",
                "barycentric_", "mean_texture_", "texture_components_", "texture_variances_",
                "combined_components_", "combined_variances_", "mean_frame_")
-    _SCALARS = ("shape_weight_", "shape_share_", "texture_share_", "combined_share_")
+    _SCALARS = ("n_landmarks_", "shape_weight_", "shape_share_", "texture_share_", "combined_share_")
 
     def _state(self) -> dict[str, np.ndarray]:
-        meta = {"format": FORMAT, "config": asdict(self.config), **{k: float(getattr(self, k)) for k in self._SCALARS}}
+        meta = {"format": FORMAT, "config": asdict(self.config), **{k: getattr(self, k) for k in self._SCALARS}}
         state = {k: np.ascontiguousarray(getattr(self, k)) for k in self._ARRAYS}
         state["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8)
         return state
@@ -479,37 +526,48 @@ class AAM:
         return self._hash
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write ``aam.npz`` atomically (with its content hash inside)."""
+        """Write ``aam.npz`` atomically, with the content hash of what it holds."""
         from .media import atomic_path
 
         state = self._state()
-        state["hash"] = np.frombuffer(self.hash.encode(), dtype=np.uint8)
+        self._hash = _content_hash(state)
+        state["hash"] = np.frombuffer(self._hash.encode(), dtype=np.uint8)
         with atomic_path(path, suffix=".npz") as tmp:
             with open(tmp, "wb") as f:
                 np.savez(f, **state)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "AAM":
+        """Read ``aam.npz``; the stored hash must match the stored content. Format 1 (no mesh margin) loads too."""
         path = Path(path)
         if not path.is_file():
             raise AAMError(f"{path}: no such AAM file (run `python -m synthesis features` first)")
         try:
             with np.load(path, allow_pickle=False) as z:
                 state = {k: z[k] for k in z.files}
-            meta = json.loads(bytes(state.pop("meta")).decode())
             stored = bytes(state.pop("hash")).decode()
+            meta = json.loads(bytes(state["meta"]).decode())
         except Exception as exc:
             raise AAMError(f"{path}: not an AAM file ({exc})") from exc
-        if meta.get("format") != FORMAT:
-            raise AAMError(f"{path}: AAM format {meta.get('format')} is not {FORMAT}")
-        aam = cls(AAMConfig(**meta["config"]))
-        for k in cls._ARRAYS:
-            setattr(aam, k, state[k])
-        for k in cls._SCALARS:
-            setattr(aam, k, meta[k])
-        aam._prepare()
-        if aam.hash != stored:
+        if _content_hash(state) != stored:
             raise AAMError(f"{path}: content does not match its hash (corrupt or edited)")
+        if meta.get("format") == 1:  # before the mesh margin: same model with no margin points
+            meta["config"]["margin"] = 0.0
+            meta["n_landmarks_"] = len(state["mean_shape_"])
+            state["hull_"] = np.zeros(0, np.int32)
+        elif meta.get("format") != FORMAT:
+            raise AAMError(f"{path}: AAM format {meta.get('format')} is not {FORMAT}; rebuild it with "
+                           f"`python -m synthesis features CORPUS --force`")
+        try:
+            aam = cls(AAMConfig(**meta["config"]))
+            for k in cls._ARRAYS:
+                setattr(aam, k, state[k])
+            for k in cls._SCALARS:
+                setattr(aam, k, meta[k])
+        except (KeyError, TypeError) as exc:
+            raise AAMError(f"{path}: not a complete AAM file (no {exc})") from exc
+        aam._prepare()
+        aam._hash = stored
         return aam
 
     def summary(self) -> str:

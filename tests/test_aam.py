@@ -54,7 +54,8 @@ def test_the_warp_into_the_mean_shape_and_back_is_faithful(trained, unseen):
     # sampled into the mean shape and painted back onto its own landmarks, a frame loses only what two
     # bilinear resamplings lose (most where a wide-open mouth is squeezed into the mean mouth)
     for frame, lm in zip(*unseen):
-        back = trained.paint(trained._sample(frame, lm), lm)
+        mesh = trained._augment(lm)
+        back = trained.paint(trained._sample(frame, mesh), mesh)
         assert psnr(back, frame, trained.mesh_mask(lm)) > 35
 
 
@@ -127,3 +128,24 @@ def test_bad_input_is_refused_with_the_shape_expected(trained, unseen):
         AAM().fit(frames[:5], lm)
     with pytest.raises(AAMError, match="shape_variance=1.5"):
         AAMConfig(shape_variance=1.5)
+
+
+def test_a_format_1_file_without_mesh_margin_still_loads_with_its_hash(tmp_path):
+    import json
+
+    from synthesis.aam import _content_hash
+
+    frames, lm = face_clip(40, seed=6)
+    old = AAM(AAMConfig(max_frames=40, margin=0.0)).fit(frames, lm)
+    state = old._state()
+    meta = json.loads(bytes(state["meta"]).decode())
+    del meta["n_landmarks_"], meta["config"]["margin"], state["hull_"]
+    meta["format"] = 1
+    state["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), np.uint8)
+    h = _content_hash(state)
+    with open(tmp_path / "aam.npz", "wb") as f:
+        np.savez(f, hash=np.frombuffer(h.encode(), np.uint8), **state)
+    loaded = AAM.load(tmp_path / "aam.npz")
+    assert loaded.hash == h == aam_hash(tmp_path / "aam.npz")
+    y = loaded.encode(frames[3], lm[3])
+    assert np.array_equal(loaded.render(y), old.render(y))
