@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from swdnn.network import SWDNNConfig
-from swdnn.train import TrainConfig, TrainError, default_device, fit
+from swdnn.train import TrainConfig, TrainError, default_device, fit, normaliser_for
 from swdnn.windows import Recording, audio_window_ms, visual_window_ms
 
 from .corpus import Corpus, CorpusError
@@ -48,6 +48,13 @@ def _load(corpus: Corpus, n_mfcc: int = 40) -> tuple[list[Recording], list[Recor
         raise CorpusError(f"{corpus.root}: experiments need a training and a validation split "
                           f"(have {len(train)} and {len(val)} utterances)")
     return train, val
+
+
+def mean_baseline(train: list[Recording], val: list[Recording]) -> float:
+    """Validation MSE (z-scored) of always predicting the training mean, over the speech frames."""
+    norm = normaliser_for(train)
+    z = np.concatenate([norm.visual_z(r.visual if r.speech is None else r.visual[r.speech]) for r in val])
+    return float(np.mean(np.square(z.astype(np.float64))))
 
 
 def _first_mfccs(recs: list[Recording], n: int) -> list[Recording]:
@@ -178,13 +185,15 @@ def experiment_windows(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int
             w.writerow([f"{v} ({visual_window_ms(v, corpus.fps):.0f} ms)"] +
                        [(f"{cell[a]['val_mse']:.4f}" + (" *" if cell[a] is best else "")) if a in cell else ""
                         for a in audio_windows])
+    baseline = mean_baseline(train, val)
     _plot_table1(rows, audio_windows, visual_windows, best, out / "table1.png",
-                 title=f"Table 1: validation MSE (z-scored), {corpus.name}, {epochs} epochs per cell, lr {lr:g}",
+                 title=f"Table 1: validation MSE (z-scored), {corpus.name}, {epochs} epochs per cell, lr {lr:g}\n"
+                       f"(always predicting the training mean: {baseline:.4f})",
                  fps=corpus.fps)
     print((out / "table1.csv").read_text().replace(",", "\t"))
     print(f"best: audio window {best['audio_window']} frames ({audio_window_ms(best['audio_window'])} ms), "
           f"visual window {best['visual_window']} frames ({visual_window_ms(best['visual_window'], corpus.fps):.0f} "
-          f"ms): validation MSE {best['val_mse']:.4f}")
+          f"ms): validation MSE {best['val_mse']:.4f}; always predicting the training mean: {baseline:.4f}")
     return rows
 
 
@@ -207,6 +216,8 @@ def experiment_mfcc(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int = 
     ax.plot([r["n_mfcc"] for r in rows], [r["val_mse"] for r in rows], "o-", color="tab:blue")
     ax.plot([best["n_mfcc"]], [best["val_mse"]], "o", ms=12, mfc="none", mec="tab:red", mew=2,
             label=f"best: {best['n_mfcc']} MFCCs")
+    baseline = mean_baseline(train, val)
+    ax.axhline(baseline, ls="--", color="0.5", label=f"training mean: {baseline:.4f}")
     ax.set_xlabel("number of MFCCs N")
     ax.set_ylabel("validation MSE (z-scored)")
     ax.set_xticks([r["n_mfcc"] for r in rows])
@@ -220,6 +231,7 @@ def experiment_mfcc(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int = 
     plt.close(fig)
     for r in rows:
         print(f"N = {r['n_mfcc']:2d}: validation MSE {r['val_mse']:.4f}" + ("  <- best" if r is best else ""))
+    print(f"always predicting the training mean: {baseline:.4f}")
     return rows
 
 
