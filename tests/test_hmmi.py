@@ -264,3 +264,22 @@ def test_loading_a_model_file_of_another_kind_is_refused(tmp_path):
     torch.save({"kind": "swdnn"}, path)
     with pytest.raises(ModelError, match="a 'swdnn' model, not 'hmmi'"):
         HMMIModel.load(path)
+
+
+def test_with_one_gaussian_the_inversion_is_the_conditional_mean():
+    """One phone, one state, one mixture: the visual frames maximising the joint likelihood are
+    E[v | a] = mu_v + Sigma_va Sigma_aa^-1 (a - mu_a), a known answer."""
+    rng = np.random.default_rng(4)
+    utts = []
+    for _ in range(6):
+        mf = rng.normal(size=(80, 40)).astype(np.float32)
+        v100 = mf[:, :3] @ rng.normal(size=(3, N_VISUAL)) * 0.5 + rng.normal(0, 0.2, (80, N_VISUAL))
+        at = np.minimum(((np.arange(24) + 0.5) / 30 * 100).astype(int), 79)
+        utts.append((mf, v100[at].astype(np.float32), [Phone(0.0, 0.8, "aa")]))
+    m = HMMIModel(HMMIConfig(n_mfcc=4, n_states=1, n_mix=1, iterations=2)).fit_features(utts, fps=30, progress=False)
+    a = rng.normal(size=(50, 4))
+    v, history = m.invert(a, [(["aa"], 0, 50)])
+    mu, cov = m._means[0], m._covars[0]
+    expected = mu[4:] + (a - mu[:4]) @ np.linalg.solve(cov[:4, :4], cov[:4, 4:])
+    np.testing.assert_allclose(v, expected, atol=1e-8)
+    assert len(history) == 2 and history[1] == pytest.approx(history[0], rel=1e-12)  # converged at once
