@@ -261,6 +261,7 @@ class _atomic:
 
     def __exit__(self, exc_type, exc, tb):
         if exc_type is None:
+            os.chmod(self.tmp, 0o666 & ~_umask())  # mkstemp makes 0600; the result is an ordinary file
             os.replace(self.tmp, self.path)
         else:
             try:
@@ -268,6 +269,12 @@ class _atomic:
             except FileNotFoundError:
                 pass
         return False
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def atomic_path(path: str | os.PathLike, suffix: str = "") -> _atomic:

@@ -46,3 +46,12 @@ def test_frame_count_rounds_to_the_nearest_frame():
     assert media.frame_count(1.0, 30) == 30
     assert media.frame_count(1.02, 30) == 31
     assert media.frame_count(0.98, 30) == 29
+
+
+def test_files_written_atomically_are_ordinary_readable_files(tmp_path):
+    import os
+    import stat
+
+    media.write_wav(tmp_path / "a.wav", np.zeros(100), 16000)
+    mode = stat.S_IMODE(os.stat(tmp_path / "a.wav").st_mode)
+    assert mode & stat.S_IRGRP and mode & stat.S_IROTH
