@@ -140,26 +140,25 @@ def procrustes_mean(shapes: np.ndarray, iterations: int = 10) -> np.ndarray:
 def _pca(x: np.ndarray, share: float, max_dims: int | None = None):
     """PCA of centred rows ``x`` (n, d): (components (k, d), variances (k,), share of variance kept).
 
-    With fewer rows than columns (textures: ~2000 frames of ~100k values) it diagonalises the (n, n) Gram
-    matrix, one matrix product and a small eigenproblem, much faster than an SVD of ``x``.
+    With fewer rows than columns (textures: ~1500 frames of ~130k values) it diagonalises the (n, n) Gram
+    matrix, one matrix product and a small eigenproblem, much faster than an SVD of ``x``; only the k
+    components kept are formed.
     """
     if len(x) < x.shape[1]:
-        gram = (x @ x.T).astype(np.float64)
-        ev, u = np.linalg.eigh(gram)
+        ev, u = np.linalg.eigh((x @ x.T).astype(np.float64))
         order = np.argsort(ev)[::-1]
         ev, u = np.clip(ev[order], 0, None), u[:, order]
-        sig = np.sqrt(ev)
-        r = int((sig > sig[0] * 1e-6).sum()) if sig[0] > 0 else 1
-        sig, u = sig[:r], u[:, :r]
-        vt = (u.T @ x.astype(np.float64)) / sig[:, None] if sig[0] > 0 else np.zeros((1, x.shape[1]))
+        var = ev / max(len(x) - 1, 1)
     else:
         _, sig, vt = np.linalg.svd(x, full_matrices=False)
-    var = sig**2 / max(len(x) - 1, 1)
+        var = sig**2 / max(len(x) - 1, 1)
     total = var.sum()
     if total <= 0:
-        return vt[:1].astype(np.float32), var[:1], 1.0
+        return np.zeros((1, x.shape[1]), np.float32), var[:1], 1.0
     k = int(np.searchsorted(np.cumsum(var) / total, share - 1e-12) + 1)
-    k = min(k, len(var), max_dims or len(var))
+    k = min(k, int((var > var[0] * 1e-12).sum()), max_dims or len(var))
+    if len(x) < x.shape[1]:
+        vt = (u[:, :k].T / np.sqrt(ev[:k])[:, None]).astype(np.float32) @ x  # (k, d), unit rows
     return vt[:k].astype(np.float32), var[:k], float(var[:k].sum() / total)
 
 
@@ -237,8 +236,8 @@ class AAM:
             raise AAMError(f"{p} landmarks give {len(self.triangles_)} triangles; at most 254 are supported")
         keep = np.unique(np.linspace(0, n - 1, min(n, cfg.max_frames)).round().astype(int))
         kept_set = set(keep.tolist())
-        textures, frame_sum, h_w = [], None, None
-        count = 0
+        textures, frame_sum, h_w = None, None, None
+        count, kept_done = 0, []
         for i, frame in enumerate(frames):
             if i >= n:
                 raise AAMError(f"more frames than landmarks ({n})")
@@ -252,14 +251,17 @@ class AAM:
                 h_w = frame.shape[:2]
                 self._set_reference_pixels(tri, h_w)
             frame_sum = frame.astype(np.float64) if frame_sum is None else frame_sum + frame
-            textures.append(self._sample(frame, self._augment(landmarks[i])))
+            texture = self._sample(frame, self._augment(landmarks[i]))
+            if textures is None:  # (kept frames, n_pix * 3) float32, filled in place
+                textures = np.empty((len(keep), len(texture)), np.float32)
+            textures[len(kept_done)] = texture
+            kept_done.append(i)
             count += 1
         if count != n:
             raise AAMError(f"got {count} frames for {n} landmark frames")
         self.mean_frame_ = np.round(frame_sum / len(keep)).astype(np.uint8)
 
         # 3. appearance PCA of the shape-free textures
-        textures = np.stack(textures)  # (k, n_pix * 3) float32
         self.mean_texture_ = textures.mean(0)
         textures -= self.mean_texture_
         self.texture_components_, self.texture_variances_, self.texture_share_ = _pca(textures, cfg.appearance_variance)
