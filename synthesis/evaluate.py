@@ -30,10 +30,12 @@ LONG_PHONE_S = 0.330  # Figure 5 labels the phones longer than this
 
 # ------------------------------------------------------------------------------------------ the arrays
 def speech_frames(phones: list[Phone], n_frames: int, fps: float) -> np.ndarray:
-    """Indices of the video frames k whose time k/fps lies in the speech span of ``phones``."""
+    """Indices of the video frames k whose time k/fps lies in the speech span of ``phones``: the frames
+    the SW-DNN trains on (:func:`swdnn.windows.speech_frames`), so that training and evaluation agree."""
+    from swdnn.windows import speech_frames as frames_in_span
+
     start, end = speech_span(phones)
-    t = np.arange(n_frames) / fps
-    return np.flatnonzero((t >= start) & (t < end))
+    return frames_in_span(start, end, n_frames=n_frames, fps=fps)
 
 
 def frame_phones(phones: list[Phone], n_frames: int, fps: float) -> list[int]:
