@@ -206,6 +206,33 @@ def format_report(r: dict) -> str:
 
 
 # ------------------------------------------------------------------------------------------------ bench
+def mfcc_agreement(recordings, frontend: FrontEnd = FrontEnd()) -> np.ndarray | None:
+    """Per-coefficient correlation (n_ceps,) of :func:`mfcc` with ``python_speech_features`` (None if absent).
+
+    ``recordings``: (samples, rate) pairs. The reference gets the same 16 kHz signal, half a window of
+    zeros in front (its frames start at sample 0) and the same settings; frames are pooled over recordings.
+    """
+    try:
+        import python_speech_features as psf
+    except ImportError:
+        return None
+    from .audio_features import resample
+    from .media import mono
+
+    ours, ref = [], []
+    for samples, rate in recordings:
+        a = mfcc(samples, rate, frontend=frontend)
+        x = resample(mono(samples), rate, frontend.rate)
+        b = psf.mfcc(np.concatenate([np.zeros(frontend.frame_len // 2), x]), samplerate=frontend.rate,
+                     winlen=frontend.frame_ms / 1000, winstep=frontend.hop_ms / 1000, numcep=frontend.n_ceps,
+                     nfilt=frontend.n_mels, nfft=frontend.n_fft, lowfreq=frontend.fmin, highfreq=frontend.fmax,
+                     preemph=frontend.preemphasis, ceplifter=0, appendEnergy=False, winfunc=np.hamming)
+        n = min(len(a), len(b)) - 2  # the last frames are padded differently
+        ours.append(a[:n]), ref.append(b[:n])
+    a, b = np.concatenate(ours), np.concatenate(ref)
+    return np.array([np.corrcoef(a[:, k], b[:, k])[0, 1] for k in range(a.shape[1])])
+
+
 def bench(corpus: Corpus, *, utterances: int = 8) -> dict:
     """Speeds on up to ``utterances`` test (then train) utterances: seconds of media per second of wall time."""
     from .render import render_clip
@@ -236,7 +263,10 @@ def bench(corpus: Corpus, *, utterances: int = 8) -> dict:
             render_clip(aam, p, a, r, Path(tmp) / f"{i}.mp4", fps=corpus.fps)
         render_s, render_cpu = time.perf_counter() - t, time.process_time() - c
     fps = corpus.fps
-    return {"utterances": len(utts), "audio_s": audio_s, "frames": frames, "load_average": os.getloadavg()[0],
+    agreement = mfcc_agreement(audio)
+    return {"mfcc_agreement_min": None if agreement is None else float(agreement.min()),
+            "mfcc_agreement_worst_coefficient": None if agreement is None else int(agreement.argmin()),
+            "utterances": len(utts), "audio_s": audio_s, "frames": frames, "load_average": os.getloadavg()[0],
             "mfcc_x_realtime": audio_s / mfcc_s, "mfcc_x_realtime_per_cpu_s": audio_s / mfcc_cpu,
             "encode_fps": frames / encode_s, "encode_x_realtime": frames / fps / encode_s,
             "encode_fps_per_cpu_s": frames / encode_cpu,
@@ -269,4 +299,7 @@ def cmd_bench(args) -> int:
           f"{r['encode_fps_per_cpu_s']:.0f} per CPU s)")
     print(f"  render + H.264/AAC encode       {r['render_x_realtime']:8.1f} x real time  ({r['render_fps']:.0f} frames/s; "
           f"{r['render_fps_per_cpu_s']:.0f} per CPU s)")
+    if r["mfcc_agreement_min"] is not None:
+        print(f"  MFCC agreement with python_speech_features: correlation >= {r['mfcc_agreement_min']:.4f} for every "
+              f"coefficient (lowest: c{r['mfcc_agreement_worst_coefficient']})")
     return 0
