@@ -166,7 +166,7 @@ def extract_features(root, *, workers: int | None = None, force: bool = False, p
 
 
 def cmd_features(args) -> int:
-    extract_features(args.corpus, workers=args.workers, force=args.force, progress=sys.stderr.isatty())
+    extract_features(args.corpus, workers=args.workers, force=args.force, progress=True)
     return 0
 
 
