@@ -7,6 +7,7 @@ encoder, as in the paper, so that only the motion differs between them.
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import random
 import tempfile
@@ -96,7 +97,9 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
                 jobs.append((str(p_path), str(corpus.path(utt, "audio.wav")),
                              str(tmp / "clips" / f"{ids[utt]}-{name}.mp4"), corpus.fps))
         workers = workers or min(len(jobs), os.cpu_count() or 1)
-        with ProcessPoolExecutor(workers, initializer=_init_worker, initargs=(str(corpus.aam_path),)) as pool:
+        # spawn, not fork: the parent has run torch and OpenCV threads, and a forked child can deadlock
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=_init_worker, initargs=(str(corpus.aam_path),)) as pool:
             for _ in tqdm(pool.map(_render_job, jobs), total=len(jobs), desc="render", unit="clip"):
                 pass
         manifest = {
