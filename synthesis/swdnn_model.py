@@ -419,7 +419,7 @@ def bench(*, device: str | None = None, visual_dims: int = 47, seconds_of_audio:
                         f"{1000 * np.median(chunk_s):.1f} ms median, {1000 * max(chunk_s):.1f} ms worst per chunk")
 
     # Training: the training loop's own epoch function on synthetic frames; 3 x the forward FLOPs.
-    samples = 16384 if cuda else 2048
+    samples = 16384 if cuda else 768  # a few dozen steps: enough for a rate, short on a loaded machine
     audio_t = torch.randn(samples + cfg.audio_window, cfg.n_mfcc, device=device)
     visual_t = torch.randn(samples + cfg.visual_window, visual_dims, device=device)
     ai = torch.arange(samples, device=device)[:, None] + torch.arange(cfg.audio_window, device=device)[None]
