@@ -69,6 +69,11 @@ def flat_correlation(pred: np.ndarray, gt: np.ndarray) -> float:
     return float(np.corrcoef(p, g)[0, 1])
 
 
+def mean_abs_delta(traj: np.ndarray) -> float:
+    """Smoothness: mean absolute frame-to-frame difference of a (frames, dims) trajectory."""
+    return float(np.mean(np.abs(np.diff(traj, axis=0)))) if len(traj) > 1 else float("nan")
+
+
 def mean_se(values) -> tuple[float, float]:
     """Mean and standard error (sample standard deviation / sqrt(n)) of finite values."""
     v = np.asarray([x for x in values if np.isfinite(x)], dtype=np.float64)
@@ -154,6 +159,7 @@ def table2(sentences: list[Sentence], conditions: list[str]) -> list[dict]:
         paper = PAPER_TABLE2.get(name, {})
         rows.append({"condition": name, "sentences": len(sentences), "mse": m, "mse_se": m_se,
                      "cc": c, "cc_se": c_se, "cc_flat": flat_correlation(pred_all, gt_all),
+                     "delta": float(np.mean([mean_abs_delta(s.preds[name][s.speech]) for s in sentences])),
                      "paper_mse": paper.get("mse", ""), "paper_cc": paper.get("cc", ""),
                      "_per_sentence_mse": mse})
     return rows
@@ -325,20 +331,21 @@ def _fmt(x, digits=2) -> str:
 
 
 def write_table2_csv(rows: list[dict], path: Path) -> None:
-    keys = ["condition", "sentences", "mse", "mse_se", "cc", "cc_se", "cc_flat", "paper_mse", "paper_cc"]
+    keys = ["condition", "sentences", "mse", "mse_se", "cc", "cc_se", "cc_flat", "delta", "paper_mse", "paper_cc"]
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
 
 
-def table2_markdown(rows: list[dict]) -> str:
-    lines = ["| condition | MSE (± SE) | correlation (± SE) | flattened r | paper MSE | paper r |",
-             "|---|---|---|---|---|---|"]
+def table2_markdown(rows: list[dict], gt_delta: float) -> str:
+    lines = ["| condition | MSE (± SE) | correlation (± SE) | flattened r | mean abs frame-to-frame change | paper MSE | paper r |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['condition']} | {_fmt(r['mse'], 1)} ± {_fmt(r['mse_se'], 1)} | "
-                     f"{_fmt(r['cc'])} ± {_fmt(r['cc_se'], 3)} | {_fmt(r['cc_flat'])} | "
+                     f"{_fmt(r['cc'])} ± {_fmt(r['cc_se'], 3)} | {_fmt(r['cc_flat'])} | {_fmt(r['delta'], 1)} | "
                      f"{_fmt(r['paper_mse'], 1)} | {_fmt(r['paper_cc'])} |")
+    lines.append(f"| ground truth | | | | {_fmt(gt_delta, 1)} | | |")
     return "\n".join(lines)
 
 
@@ -451,6 +458,7 @@ def evaluate(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Pa
     summary = {"table2": [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows],
                "significance": sig, "figure5_r": r5, "figure3_sentence": shown.utt,
                "test_sentences": len(sentences), "speech_frames": int(sum(len(s.speech) for s in sentences)),
+               "gt_delta": float(np.mean([mean_abs_delta(s.gt[s.speech]) for s in sentences])),
                "seconds": time.time() - t0}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     md = report_markdown(corpus, summary, rows, sig, phonemes, first, r5, command)
@@ -469,11 +477,14 @@ parameter units over the speech frames, as in the paper.
 
 ## Table 2
 
-{table2_markdown(rows)}
+{table2_markdown(rows, summary['gt_delta'])}
 
 MSE: mean over frames and dimensions per sentence, then mean and standard error over sentences.
 Correlation: per sentence and dimension, averaged over dimensions, then over sentences; "flattened r"
-correlates all test speech frames and dimensions as one vector. The paper's figures are for KB-2k.
+correlates all test speech frames and dimensions as one vector (so it also rewards getting each
+dimension's mean right: the constant training mean scores well above zero on it). The last column is
+smoothness, the mean absolute frame-to-frame change; the ground truth's is the target. The paper's
+figures are for KB-2k, in its own AAM's units.
 
 {significance_markdown(sig)}
 
@@ -517,10 +528,12 @@ def cmd_evaluate(args) -> int:
                        command=command)
     rows = summary["table2"]
     print(f"Table 2 ({summary['test_sentences']} test sentences, {summary['speech_frames']} speech frames, raw AAM units)")
-    print(f"{'condition':>16} {'MSE':>9} {'SE':>7} {'CC':>6} {'SE':>6} {'flat r':>7} {'paper MSE':>10} {'paper CC':>9}")
+    print(f"{'condition':>16} {'MSE':>9} {'SE':>7} {'CC':>6} {'SE':>6} {'flat r':>7} {'|delta|':>8} {'paper MSE':>10} {'paper CC':>9}")
     for r in rows:
         print(f"{r['condition']:>16} {_fmt(r['mse'], 2):>9} {_fmt(r['mse_se'], 2):>7} {_fmt(r['cc']):>6} "
-              f"{_fmt(r['cc_se'], 3):>6} {_fmt(r['cc_flat']):>7} {_fmt(r['paper_mse'], 1):>10} {_fmt(r['paper_cc']):>9}")
+              f"{_fmt(r['cc_se'], 3):>6} {_fmt(r['cc_flat']):>7} {_fmt(r['delta'], 1):>8} {_fmt(r['paper_mse'], 1):>10} "
+              f"{_fmt(r['paper_cc']):>9}")
+    print(f"{'ground truth':>16} {'':>9} {'':>7} {'':>6} {'':>6} {'':>7} {_fmt(summary['gt_delta'], 1):>8}")
     print(significance_markdown(summary["significance"]))
     print(f"Figure 5 correlation: {summary['figure5_r']:.3f}")
     print(f"report: {Path(args.out) / 'report.md'}")

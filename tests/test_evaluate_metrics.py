@@ -57,3 +57,8 @@ def test_per_phoneme_pools_the_frames_of_every_instance():
 def test_the_report_html_has_its_tables_and_images():
     page = ev.markdown_to_html("# T\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\n![F](f.png)\n", "t")
     assert "<th>a</th>" in page and "<td>2</td>" in page and '<img src="f.png"' in page
+
+
+def test_smoothness_is_the_mean_absolute_frame_to_frame_change():
+    traj = np.array([[0.0, 0.0], [1.0, -2.0], [1.0, 0.0]])
+    assert ev.mean_abs_delta(traj) == pytest.approx((1 + 2 + 0 + 2) / 4)
