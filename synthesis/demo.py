@@ -16,6 +16,9 @@ from pathlib import Path
 
 DEMO_SENTENCES = 150  # enough for a test split of 20 (the paper's subjective-test size) at 100/720
 DEMO_SWDNN_EPOCHS = 40  # the paper's 200 are capped for the default demo; FULL=1 uses 200
+# The paper's learning rate (1e-4, the `train swdnn` default) leaves a 150-sentence corpus's network at
+# the training mean after 40 epochs (validation MSE 1.00, z-scored); 1e-2 trains in that budget.
+DEMO_SWDNN_LR = 1e-2
 STUDY_SLUG = "demo"
 EXPERIMENTER = "experimenter"
 
@@ -73,7 +76,7 @@ def cmd_demo(args) -> int:
         _skip("train SW-DNN", str(swdnn), log)
     else:
         _run("train SW-DNN", [py, "-m", "synthesis", "train", "swdnn", str(corpus), "--out", str(swdnn),
-                              "--epochs", str(epochs)], log)
+                              "--epochs", str(epochs), "--lr", str(DEMO_SWDNN_LR)], log)
     if _newer(hmmi, aam):
         _skip("train HMMI", str(hmmi), log)
     else:
