@@ -57,7 +57,7 @@ class StreamingPredictor:
         """Predict the windows of frames ``predicted ... upto - 1`` and add them into the Eq. 4 sums."""
         if upto <= self.predicted:
             return
-        cfg, wv = self.net.config, self.net.config.visual_window
+        cfg = self.net.config
         ks = np.arange(self.predicted, upto)
         index = audio_window_indices(upto, n_mfcc, audio_window=cfg.audio_window, fps=cfg.fps,
                                      mfcc_rate=cfg.mfcc_rate)[ks]

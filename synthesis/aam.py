@@ -204,7 +204,6 @@ class AAM:
         progress : callable or None
             Called with each frame consumed (e.g. a tqdm ``update``).
         """
-        import cv2
         from scipy.spatial import Delaunay
 
         cfg = self.config

@@ -97,7 +97,7 @@ def check_corpus(root, *, progress: bool = False) -> tuple[list[Problem], Summar
             continue
         d = root / utt
         if not d.is_dir():
-            problems.append(Problem(d, f"named in the split of corpus.json but there is no such utterance folder"))
+            problems.append(Problem(d, "named in the split of corpus.json but there is no such utterance folder"))
             continue
         found, dur = check_utterance(d, fps=float(fps), n_points=n_points, demo=demo)
         problems += found

@@ -256,7 +256,6 @@ class Renderer:
         return np.clip(out.astype(np.float32) * self.shade, 0, 255).astype(np.uint8)
 
     def _mouth_inside(self, img, g: Geometry) -> None:
-        cv2 = self.cv2
         inner = np.concatenate([g.inner_upper, g.inner_lower[::-1]])
         x0, y0 = np.floor(inner.min(0)).astype(int) - 2
         x1, y1 = np.ceil(inner.max(0)).astype(int) + 2

@@ -33,6 +33,14 @@ class FeaturesError(ValueError):
     """A corpus whose features cannot be made; the message names the file and the reason."""
 
 
+def corpus_frontend(corpus: Corpus) -> FrontEnd:
+    """The MFCC front end the corpus's ``mfcc.npy`` files were made with: ``features.json``'s
+    ``frontend`` (written by :func:`extract_features`), the default when unrecorded."""
+    path = corpus.root / MANIFEST
+    fe = json.loads(path.read_text()).get("frontend") if path.is_file() else None
+    return FrontEnd.from_dict(fe) if fe else FrontEnd()
+
+
 def refuse_broken_corpus(root: Path) -> None:
     """Raise :class:`FeaturesError` with ``corpus check``'s messages if the corpus breaks the format."""
     from .corpus_check import check_corpus

@@ -42,7 +42,7 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -390,8 +390,6 @@ class HMMIModel:
     # --------------------------------------------------------------------------------------- training
     def fit(self, corpus: Corpus, *, progress: bool = True) -> "HMMIModel":
         """Train on the corpus's training split (``mfcc.npy``, ``visual.npy``, ``phones.lab``)."""
-        from .audio_features import FrontEnd
-
         ids = corpus.ids("train")
         if not ids:
             raise CorpusError(f"{corpus.root}: the training split is empty")
@@ -400,16 +398,11 @@ class HMMIModel:
                 if not corpus.path(utt, name).is_file():
                     raise CorpusError(f"{corpus.path(utt, name)}: missing (run `python -m synthesis features "
                                       f"{corpus.root}` first)")
-        if self.frontend is None:  # the front end the corpus's mfcc.npy were made with (features.json)
-            manifest = corpus.root / "features.json"
-            fe = json.loads(manifest.read_text()).get("frontend") if manifest.is_file() else None
-            self.frontend = FrontEnd.from_dict(fe) if fe else FrontEnd()
-        try:
-            from .aam import aam_hash
+        from .aam import aam_hash
+        from .features import corpus_frontend
 
-            self.aam_hash = aam_hash(corpus.aam_path) if corpus.aam_path.is_file() else ""
-        except ImportError:
-            self.aam_hash = ""
+        self.frontend = self.frontend or corpus_frontend(corpus)
+        self.aam_hash = aam_hash(corpus.aam_path) if corpus.aam_path.is_file() else ""
         utterances = [(corpus.mfcc(utt), corpus.visual(utt), corpus.phones(utt)) for utt in ids]
         validation = [(corpus.mfcc(utt), corpus.phones(utt)) for utt in corpus.ids("val")
                       if corpus.path(utt, "mfcc.npy").is_file()]
@@ -857,23 +850,15 @@ class HMMIModel:
         }
 
     def save(self, path: str | os.PathLike) -> None:
-        import torch
+        from .models import write_model_file
 
-        from .media import atomic_path
-
-        with atomic_path(path) as tmp:
-            torch.save(self.state_dict(), tmp)
+        write_model_file(path, self.state_dict())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "HMMIModel":
-        from .models import ModelError, read_model_file
+        from .models import read_model_state
 
-        state = read_model_file(path)
-        if state["kind"] != KIND:
-            raise ModelError(f"{path}: a {state['kind']!r} model, not {KIND!r}")
-        if state.get("format") != FILE_FORMAT:
-            raise ModelError(f"{path}: HMMI file format {state.get('format')!r}, this code reads {FILE_FORMAT}")
-        return cls.from_state(state)
+        return cls.from_state(read_model_state(path, kind=KIND, file_format=FILE_FORMAT))
 
     @classmethod
     def from_state(cls, state: dict) -> "HMMIModel":

@@ -70,6 +70,27 @@ def read_model_file(path: str | os.PathLike) -> dict:
     return state
 
 
+def write_model_file(path: str | os.PathLike, state: dict) -> None:
+    """Save a model's dict (with its ``kind`` and ``format``) atomically: no half-written model file."""
+    import torch
+
+    from .media import atomic_path
+
+    with atomic_path(path) as tmp:
+        torch.save(state, tmp)
+
+
+def read_model_state(path: str | os.PathLike, *, kind: str, file_format: int) -> dict:
+    """:func:`read_model_file`, refused unless it holds a model of ``kind`` in ``file_format``."""
+    state = read_model_file(path)
+    if state["kind"] != kind:
+        raise ModelError(f"{path}: a {state['kind']!r} model, not {kind!r}")
+    if state.get("format") != file_format:
+        raise ModelError(f"{path}: {DISPLAY_NAMES.get(kind, kind)} file format {state.get('format')!r}, "
+                         f"this code reads {file_format}")
+    return state
+
+
 def load_model(path: str | os.PathLike) -> Model:
     """Load a model file of any kind."""
     kind = read_model_file(path)["kind"]

@@ -34,19 +34,6 @@ class SWDNNError(ValueError):
 
 
 # ------------------------------------------------------------------------------------------ corpus
-def corpus_frontend(corpus: Corpus):
-    """The MFCC front end the corpus's ``mfcc.npy`` files were made with: ``features.json``'s
-    ``frontend`` (written by ``python -m synthesis features``), the default when unrecorded."""
-    import json
-
-    from .audio_features import FrontEnd
-    from .features import MANIFEST
-
-    path = corpus.root / MANIFEST
-    fe = json.loads(path.read_text()).get("frontend") if path.is_file() else None
-    return FrontEnd.from_dict(fe) if fe else FrontEnd()
-
-
 def corpus_recordings(corpus: Corpus, split: str, *, n_mfcc: int) -> list[Recording]:
     """The utterances of one split as :class:`swdnn.windows.Recording` (first ``n_mfcc`` cepstra, AAM
     parameters at video rate, the speech frames from ``phones.lab``)."""
@@ -92,6 +79,8 @@ class SWDNNModel:
 
         if not corpus.aam_path.is_file():
             raise CorpusError(f"{corpus.aam_path}: missing (run `python -m synthesis features {corpus.root}` first)")
+        from .features import corpus_frontend
+
         self.frontend = self.frontend or corpus_frontend(corpus)
         self.aam_hash = aam_hash(corpus.aam_path)
         train = corpus_recordings(corpus, "train", n_mfcc=self.config.n_mfcc)
@@ -150,23 +139,16 @@ class SWDNNModel:
         }
 
     def save(self, path: str | os.PathLike) -> None:
-        import torch
+        from .models import write_model_file
 
-        from .media import atomic_path
-
-        with atomic_path(path) as tmp:
-            torch.save(self.state_dict(), tmp)
+        write_model_file(path, self.state_dict())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "SWDNNModel":
         from .audio_features import FrontEnd
-        from .models import ModelError, read_model_file
+        from .models import read_model_state
 
-        state = read_model_file(path)
-        if state["kind"] != KIND:
-            raise ModelError(f"{path}: a {state['kind']!r} model, not {KIND!r}")
-        if state.get("format") != FILE_FORMAT:
-            raise ModelError(f"{path}: SW-DNN file format {state.get('format')!r}, this code reads {FILE_FORMAT}")
+        state = read_model_state(path, kind=KIND, file_format=FILE_FORMAT)
         model = cls(SWDNNConfig(**state["config"]), TrainConfig(**state["train_config"]),
                     frontend=FrontEnd.from_dict(state["frontend"]))
         model.net_ = SWDNN(model.config)

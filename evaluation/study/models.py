@@ -10,7 +10,7 @@ import secrets
 from pathlib import Path
 
 from django.conf import settings
-from django.core.validators import MaxValueValidator, MinValueValidator, RegexValidator
+from django.core.validators import MaxValueValidator, RegexValidator
 from django.db import models
 
 RESPONSES = ("real", "synthesised")
