@@ -55,9 +55,12 @@ def do_trial(page, number: int, total: int, response: str, before_play=None):
         before_play()
     page.get_by_role("button", name="Play the video").click()
     page.wait_for_function("document.getElementById('clip').currentTime > 0")
-    playing = page.evaluate("(() => { const v = document.getElementById('clip'); return !v.ended && !v.paused })()")
-    if playing:  # still playing: the answers must still be locked
-        assert real.is_disabled() and synth.is_disabled()
+    # read the clip's state and the buttons' in one go: on a loaded machine a short clip can end between two calls
+    state = page.evaluate("""(() => { const v = document.getElementById('clip');
+        return {playing: !v.ended && !v.paused,
+                locked: [...document.querySelectorAll('button.answer')].every(b => b.disabled)}; })()""")
+    if state["playing"]:  # still playing: the answers must still be locked
+        assert state["locked"]
     page.wait_for_function("document.getElementById('clip').ended", timeout=15000)
     video = page.evaluate("""(() => { const v = document.getElementById('clip');
         return {ended: v.ended, t: v.currentTime, d: v.duration, frames: v.webkitDecodedFrameCount,

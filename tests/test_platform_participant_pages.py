@@ -135,7 +135,8 @@ def test_nothing_a_participant_sees_names_the_condition(client, make_study):
     for k in range(1, 7):
         _, _, clip_url, html = current(client, "blind")
         for word in ("GT", "SW-DNN", "HMMI", "blind-00"):
-            assert word not in html
+            # as a word: a random CSRF token may hold the letters "GT"
+            assert not re.search(rf"(?<![A-Za-z0-9]){re.escape(word)}(?![A-Za-z0-9])", html), word
         reply = client.get(clip_url)
         assert reply["Content-Type"] == "video/mp4" and "Content-Disposition" not in reply
         answer(client, "blind", k)
