@@ -234,6 +234,24 @@ def probe_mp4(path: str | os.PathLike, *, count_frames: bool = True) -> VideoInf
     return info
 
 
+def remux_without_metadata(src: str | os.PathLike, dst: str | os.PathLike) -> None:
+    """Copy the video and audio streams into a fresh MP4 with no metadata, index at the front."""
+    import av
+
+    with av.open(str(src)) as inp, av.open(str(dst), "w", format="mp4",
+                                           options={"movflags": "+faststart", "fflags": "+bitexact"}) as out:
+        out.metadata.clear()
+        streams = {}
+        for stream in (inp.streams.video[0], inp.streams.audio[0]):
+            streams[stream.index] = out.add_stream_from_template(stream)
+            streams[stream.index].metadata.clear()
+        for packet in inp.demux(*[inp.streams[i] for i in streams]):
+            if packet.dts is None:
+                continue
+            packet.stream = streams[packet.stream.index]
+            out.mux(packet)
+
+
 def read_video_frames(path: str | os.PathLike) -> np.ndarray:
     """Decode every frame of a video as RGB: (frames, h, w, 3) uint8."""
     import av

@@ -19,7 +19,7 @@ import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
-from synthesis.media import MediaError, probe_mp4
+from synthesis.media import MediaError, probe_mp4, remux_without_metadata
 
 MAX_ENTRIES = 5000
 MAX_MANIFEST_BYTES = 2 * 1024 * 1024
@@ -252,20 +252,3 @@ def _probe_clip(path: Path, member: str):
         raise BundleError(f"clip {member!r} has no frames")
     return info
 
-
-def remux_without_metadata(src: Path, dst: Path) -> None:
-    """Copy the video and audio streams into a fresh MP4 with no metadata, index at the front."""
-    import av
-
-    with av.open(str(src)) as inp, av.open(str(dst), "w", format="mp4",
-                                           options={"movflags": "+faststart", "fflags": "+bitexact"}) as out:
-        out.metadata.clear()
-        streams = {}
-        for stream in (inp.streams.video[0], inp.streams.audio[0]):
-            streams[stream.index] = out.add_stream_from_template(stream)
-            streams[stream.index].metadata.clear()
-        for packet in inp.demux(*[inp.streams[i] for i in streams]):
-            if packet.dts is None:
-                continue
-            packet.stream = streams[packet.stream.index]
-            out.mux(packet)
