@@ -62,22 +62,12 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
     """Predict, render and zip. Returns the manifest. Nothing is left at ``out`` if anything fails."""
     from tqdm import tqdm
 
-    from .aam import aam_hash
-    from .models import display_name, load_model
+    from .models import load_models_for
 
     out = Path(out)
     if out.exists() and not force:
         raise ValueError(f"{out}: already exists (use --force to replace it)")
-    corpus_hash = aam_hash(corpus.aam_path)
-    models = {}
-    for name, path in named_models:
-        model = load_model(path)
-        name = name or display_name(model)
-        if name == REAL_CONDITION or name in models:
-            raise ValueError(f"condition name {name!r} is taken: name the model with NAME=MODEL")
-        if model.aam_hash != corpus_hash:
-            raise ValueError(f"{path}: trained for another AAM than {corpus.aam_path}")
-        models[name] = model
+    models = load_models_for(corpus.aam_path, named_models, taken=(REAL_CONDITION,))
     conditions = [REAL_CONDITION, *models]
     utts = choose_sentences(corpus, sentences, seed)
     ids = {u: f"test-{i:03d}" for i, u in enumerate(utts, 1)}

@@ -25,6 +25,7 @@ from .media import atomic_path
 #: The paper's Table 2 (KB-2k corpus), for comparison.
 PAPER_TABLE2 = {"SW-DNN": {"mse": 59.2, "cc": 0.83}, "HMMI": {"mse": 88.9, "cc": 0.74}}
 MEAN_BASELINE = "training mean"
+FRAMEWISE = "frame-wise DNN"  # the baseline of --framewise: a DNN with a visual window of 1
 LONG_PHONE_S = 0.330  # Figure 5 labels the phones longer than this
 
 
@@ -405,29 +406,14 @@ def markdown_to_html(md: str, title: str) -> str:
 def evaluate(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Path, *,
              framewise: str | None = None, command: str = "") -> dict:
     """Run the whole evaluation; write table2.csv, the figures, the side-by-side clip and report.md/html."""
-    from .aam import aam_hash
-    from .models import display_name, load_model
+    from .models import load_models_for
 
     t0 = time.time()
     out.mkdir(parents=True, exist_ok=True)
-    corpus_hash = aam_hash(corpus.aam_path)
-    models: dict[str, object] = {}
-    for name, path in named_models:
-        model = load_model(path)
-        name = name or display_name(model)
-        if name in models:
-            raise ValueError(f"two models are named {name!r}: name them with NAME=MODEL")
-        if model.aam_hash != corpus_hash:
-            raise ValueError(f"{path}: trained for another AAM (hash {model.aam_hash[:12]}), "
-                             f"{corpus.aam_path} has {corpus_hash[:12]}")
-        models[name] = model
-    if framewise:
-        fw = load_model(framewise)
-        if fw.aam_hash != corpus_hash:
-            raise ValueError(f"{framewise}: trained for another AAM")
-        models["frame-wise DNN"] = fw
+    extra = [(FRAMEWISE, framewise)] if framewise else []
+    models = load_models_for(corpus.aam_path, named_models + extra, taken=(MEAN_BASELINE,))
     names = list(models)
-    model_names = [n for n in names if n != "frame-wise DNN"]
+    model_names = [n for n in names if n != FRAMEWISE]
 
     sentences = predict_test_split(corpus, models, out / "predictions")
     mean = training_mean(corpus)
@@ -507,7 +493,7 @@ Correlation between a phone instance's duration and its MSE for {first}: r = {r5
 
 ## Side by side
 
-`side_by_side.mp4`: GT | {' | '.join(r['condition'] for r in rows if r['condition'] != MEAN_BASELINE and r['condition'] != 'frame-wise DNN')}, sentence {summary['figure3_sentence']}.
+`side_by_side.mp4`: GT | {' | '.join(r['condition'] for r in rows if r['condition'] not in (MEAN_BASELINE, FRAMEWISE))}, sentence {summary['figure3_sentence']}.
 
 ## Command
 

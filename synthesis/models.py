@@ -101,6 +101,29 @@ def display_name(model: Model) -> str:
     return DISPLAY_NAMES.get(model.kind, model.kind)
 
 
+def load_models_for(aam_path: str | os.PathLike, named: list[tuple[str | None, str]], *,
+                    taken: tuple[str, ...] = ()) -> dict[str, Model]:
+    """Load ``(name or None, path)`` model files for the corpus whose AAM is ``aam_path``.
+
+    A model without a name is named by its kind (``SW-DNN``, ``HMMI``). Refused: two models of one name,
+    a name in ``taken``, and a model trained for another AAM (its recorded hash differs).
+    """
+    from .aam import aam_hash
+
+    expected = aam_hash(aam_path)
+    models: dict[str, Model] = {}
+    for name, path in named:
+        model = load_model(path)
+        name = name or display_name(model)
+        if name in models or name in taken:
+            raise ModelError(f"condition name {name!r} is taken: name the model with NAME=MODEL")
+        if model.aam_hash != expected:
+            raise ModelError(f"{path}: trained for another AAM (hash {model.aam_hash[:12]}), "
+                             f"{aam_path} has {expected[:12]}")
+        models[name] = model
+    return models
+
+
 def parse_named_models(specs: list[str]) -> list[tuple[str | None, str]]:
     """``["SW-DNN=a.pt", "b.pt"]`` -> ``[("SW-DNN", "a.pt"), (None, "b.pt")]``."""
     out = []
