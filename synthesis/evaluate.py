@@ -75,6 +75,15 @@ def mean_abs_delta(traj: np.ndarray) -> float:
     return float(np.mean(np.abs(np.diff(traj, axis=0)))) if len(traj) > 1 else float("nan")
 
 
+def change_error(pred: np.ndarray, gt: np.ndarray) -> float:
+    """Dynamics: mean absolute difference between the predicted and the true frame-to-frame changes.
+    Zero for a trajectory that moves exactly as the ground truth does (whatever its offset); both
+    jitter and over-smoothing raise it."""
+    if len(pred) < 2:
+        return float("nan")
+    return float(np.mean(np.abs(np.diff(pred, axis=0) - np.diff(gt, axis=0))))
+
+
 def mean_se(values) -> tuple[float, float]:
     """Mean and standard error (sample standard deviation / sqrt(n)) of finite values."""
     v = np.asarray([x for x in values if np.isfinite(x)], dtype=np.float64)
@@ -161,6 +170,8 @@ def table2(sentences: list[Sentence], conditions: list[str]) -> list[dict]:
         rows.append({"condition": name, "sentences": len(sentences), "mse": m, "mse_se": m_se,
                      "cc": c, "cc_se": c_se, "cc_flat": flat_correlation(pred_all, gt_all),
                      "delta": float(np.mean([mean_abs_delta(s.preds[name][s.speech]) for s in sentences])),
+                     "change_error": float(np.mean([change_error(s.preds[name][s.speech], s.gt[s.speech])
+                                                    for s in sentences])),
                      "paper_mse": paper.get("mse", ""), "paper_cc": paper.get("cc", ""),
                      "_per_sentence_mse": mse})
     return rows
@@ -300,6 +311,34 @@ def figure5(instances: list[dict], name: str, out: Path) -> tuple[list[str], flo
     return names, r
 
 
+def figure_smoothness(sentences: list[Sentence], conditions: list[str], out: Path) -> list[str]:
+    """Mean absolute frame-to-frame change per AAM parameter over the speech frames, ground truth and
+    each condition: where a model is jittery (above the ground truth) or over-smoothed (below)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    def per_param(trajs):
+        d = np.concatenate([np.abs(np.diff(t, axis=0)) for t in trajs if len(t) > 1])
+        return d.mean(axis=0)
+
+    gt = per_param([s.gt[s.speech] for s in sentences])
+    x = np.arange(1, len(gt) + 1)
+    fig, ax = plt.subplots(figsize=(10, 4))
+    ax.plot(x, gt, color="black", lw=2.2, marker="o", ms=3, label="ground truth")
+    for name in conditions:
+        ax.plot(x, per_param([s.preds[name][s.speech] for s in sentences]), lw=1.4, marker=".", label=name)
+    ax.set_yscale("log")
+    ax.set_xlabel("AAM parameter (by variance, highest first)")
+    ax.set_ylabel("mean |frame-to-frame change|")
+    ax.set_title("Smoothness per AAM parameter over the test speech frames")
+    ax.legend(fontsize=9)
+    names = _save(fig, out, "smoothness")
+    plt.close(fig)
+    return names
+
+
 def side_by_side(corpus: Corpus, s: Sentence, conditions: list[str], out_path: Path) -> None:
     """One clip, GT | model | model ..., each panel labelled, with the sentence's own audio."""
     import cv2
@@ -332,7 +371,8 @@ def _fmt(x, digits=2) -> str:
 
 
 def write_table2_csv(rows: list[dict], path: Path) -> None:
-    keys = ["condition", "sentences", "mse", "mse_se", "cc", "cc_se", "cc_flat", "delta", "paper_mse", "paper_cc"]
+    keys = ["condition", "sentences", "mse", "mse_se", "cc", "cc_se", "cc_flat", "delta", "change_error",
+            "paper_mse", "paper_cc"]
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
@@ -340,13 +380,14 @@ def write_table2_csv(rows: list[dict], path: Path) -> None:
 
 
 def table2_markdown(rows: list[dict], gt_delta: float) -> str:
-    lines = ["| condition | MSE (± SE) | correlation (± SE) | flattened r | mean abs frame-to-frame change | paper MSE | paper r |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| condition | MSE (± SE) | correlation (± SE) | flattened r | mean abs frame-to-frame change | "
+             "error of the change | paper MSE | paper r |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['condition']} | {_fmt(r['mse'], 1)} ± {_fmt(r['mse_se'], 1)} | "
                      f"{_fmt(r['cc'])} ± {_fmt(r['cc_se'], 3)} | {_fmt(r['cc_flat'])} | {_fmt(r['delta'], 1)} | "
-                     f"{_fmt(r['paper_mse'], 1)} | {_fmt(r['paper_cc'])} |")
-    lines.append(f"| ground truth | | | | {_fmt(gt_delta, 1)} | | |")
+                     f"{_fmt(r['change_error'], 1)} | {_fmt(r['paper_mse'], 1)} | {_fmt(r['paper_cc'])} |")
+    lines.append(f"| ground truth | | | | {_fmt(gt_delta, 1)} | 0 | | |")
     return "\n".join(lines)
 
 
@@ -439,6 +480,7 @@ def evaluate(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Pa
     first = model_names[0]
     f5, r5 = figure5(instances[first], first, out)
     files += f5
+    files += figure_smoothness(sentences, [r["condition"] for r in rows if r["condition"] != MEAN_BASELINE], out)
     side_by_side(corpus, shown, model_names, out / "side_by_side.mp4")
 
     summary = {"table2": [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows],
@@ -469,10 +511,16 @@ MSE: mean over frames and dimensions per sentence, then mean and standard error 
 Correlation: per sentence and dimension, averaged over dimensions, then over sentences; "flattened r"
 correlates all test speech frames and dimensions as one vector (so it also rewards getting each
 dimension's mean right: the constant training mean scores well above zero on it). The last column is
-smoothness, the mean absolute frame-to-frame change; the ground truth's is the target. The paper's
-figures are for KB-2k, in its own AAM's units.
+smoothness, the mean absolute frame-to-frame change (the ground truth's is the target), and the
+error of the change, the mean absolute difference between predicted and true frame-to-frame changes
+(zero when a trajectory moves as the ground truth does; jitter and over-smoothing both raise it). The
+paper's figures are for KB-2k, in its own AAM's units.
 
 {significance_markdown(sig)}
+
+Smoothness per AAM parameter (above the ground truth: jitter; below: over-smoothing):
+
+![Smoothness per parameter](smoothness.png)
 
 ## Figure 3: a trajectory
 
@@ -514,12 +562,12 @@ def cmd_evaluate(args) -> int:
                        command=command)
     rows = summary["table2"]
     print(f"Table 2 ({summary['test_sentences']} test sentences, {summary['speech_frames']} speech frames, raw AAM units)")
-    print(f"{'condition':>16} {'MSE':>9} {'SE':>7} {'CC':>6} {'SE':>6} {'flat r':>7} {'|delta|':>8} {'paper MSE':>10} {'paper CC':>9}")
+    print(f"{'condition':>16} {'MSE':>9} {'SE':>7} {'CC':>6} {'SE':>6} {'flat r':>7} {'|delta|':>8} {'d-error':>8} {'paper MSE':>10} {'paper CC':>9}")
     for r in rows:
         print(f"{r['condition']:>16} {_fmt(r['mse'], 2):>9} {_fmt(r['mse_se'], 2):>7} {_fmt(r['cc']):>6} "
-              f"{_fmt(r['cc_se'], 3):>6} {_fmt(r['cc_flat']):>7} {_fmt(r['delta'], 1):>8} {_fmt(r['paper_mse'], 1):>10} "
+              f"{_fmt(r['cc_se'], 3):>6} {_fmt(r['cc_flat']):>7} {_fmt(r['delta'], 1):>8} {_fmt(r['change_error'], 1):>8} {_fmt(r['paper_mse'], 1):>10} "
               f"{_fmt(r['paper_cc']):>9}")
-    print(f"{'ground truth':>16} {'':>9} {'':>7} {'':>6} {'':>6} {'':>7} {_fmt(summary['gt_delta'], 1):>8}")
+    print(f"{'ground truth':>16} {'':>9} {'':>7} {'':>6} {'':>6} {'':>7} {_fmt(summary['gt_delta'], 1):>8} {'0':>8}")
     print(significance_markdown(summary["significance"]))
     print(f"Figure 5 correlation: {summary['figure5_r']:.3f}")
     print(f"report: {Path(args.out) / 'report.md'}")

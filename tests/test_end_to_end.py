@@ -51,7 +51,7 @@ def test_evaluate_writes_table2_the_figures_and_a_report(tiny_features, tiny_mod
     gt = corpus.visual(u)[np.flatnonzero(_speech(corpus, u))]
     assert float(rows[2]["mse"]) == pytest.approx(np.mean((gt - mean) ** 2), rel=1e-4)
 
-    for name in ("figure3", "figure4", "figure5"):
+    for name in ("figure3", "figure4", "figure5", "smoothness"):
         assert (tmp_path / f"{name}.png").stat().st_size > 5000 and (tmp_path / f"{name}.svg").exists()
     report = (tmp_path / "report.md").read_text()
     assert "Table 2" in report and "figure4.png" in report and "59.2" in report

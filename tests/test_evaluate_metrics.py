@@ -62,3 +62,13 @@ def test_the_report_html_has_its_tables_and_images():
 def test_smoothness_is_the_mean_absolute_frame_to_frame_change():
     traj = np.array([[0.0, 0.0], [1.0, -2.0], [1.0, 0.0]])
     assert ev.mean_abs_delta(traj) == pytest.approx((1 + 2 + 0 + 2) / 4)
+
+
+def test_the_error_of_the_change_punishes_jitter_and_over_smoothing_but_not_an_offset():
+    t = np.linspace(0, 2 * np.pi, 60)
+    gt = np.stack([np.sin(t), np.cos(t)], axis=1)
+    assert ev.change_error(gt + 5.0, gt) == pytest.approx(0.0, abs=1e-12)  # moves exactly as the truth
+    jitter = gt + 0.05 * np.array([[1, -1]]) * (-1.0) ** np.arange(60)[:, None]
+    flat = np.repeat(gt.mean(0, keepdims=True), 60, axis=0)
+    assert ev.change_error(jitter, gt) == pytest.approx(0.1)  # alternating +-0.05: each change off by 0.1
+    assert ev.change_error(flat, gt) == pytest.approx(ev.mean_abs_delta(gt))  # no movement at all
