@@ -3,7 +3,9 @@
 
 Each experiment trains one SW-DNN per cell for ``--epochs`` epochs (default 20, the paper's selection
 budget) on the corpus's training split and scores the best epoch's validation MSE (overlap-averaged
-predictions over the speech frames, z-scored AAM units). A cell's result is appended to
+predictions over the speech frames) twice: in z-scored AAM units (``val_mse``, every parameter weighs
+the same; the epoch is chosen on it) and in raw AAM units (``val_mse_raw``, the units of Table 2, where
+the high-variance parameters dominate). A cell's result is appended to
 ``results.csv`` as soon as it finishes, and a cell in progress checkpoints every epoch, so an interrupted
 experiment resumes where it stopped. ``settings.json`` records the experiment's settings; a folder
 holding results of other settings is refused.
@@ -23,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swdnn.network import SWDNNConfig
+from swdnn.network import SWDNNConfig, predict
 from swdnn.train import TrainConfig, TrainError, default_device, fit, normaliser_for
 from swdnn.windows import Recording, audio_window_ms, visual_window_ms
 
@@ -34,6 +36,9 @@ AUDIO_WINDOWS = (8, 16, 24, 32, 40)  # MFCC frames: 100 to 420 ms
 VISUAL_WINDOWS = (1, 3, 5, 7, 9)  # video frames: 33 to 300 ms at 30 fps
 N_MFCCS = (13, 20, 25, 30, 35, 40)
 SEARCH_SPACE = {"layers": (1, 7), "hidden": (100, 4000), "dropout": (0.0, 0.9), "lr": (1e-5, 1e-2)}
+
+
+UNITS = (("val_mse", "z-scored", ".4f"), ("val_mse_raw", "raw AAM units", ",.0f"))  # column, name, format
 
 
 class ExperimentError(ValueError):
@@ -50,11 +55,23 @@ def _load(corpus: Corpus, n_mfcc: int = 40) -> tuple[list[Recording], list[Recor
     return train, val
 
 
-def mean_baseline(train: list[Recording], val: list[Recording]) -> float:
-    """Validation MSE (z-scored) of always predicting the training mean, over the speech frames."""
+def _speech(r: Recording) -> np.ndarray:
+    return r.visual if r.speech is None else r.visual[r.speech]
+
+
+def mean_baseline(train: list[Recording], val: list[Recording]) -> tuple[float, float]:
+    """Validation MSE of always predicting the training mean, over the speech frames: (z-scored, raw)."""
     norm = normaliser_for(train)
-    z = np.concatenate([norm.visual_z(r.visual if r.speech is None else r.visual[r.speech]) for r in val])
-    return float(np.mean(np.square(z.astype(np.float64))))
+    z = np.concatenate([norm.visual_z(_speech(r)) for r in val]).astype(np.float64)
+    raw = np.concatenate([_speech(r) for r in val]).astype(np.float64) - norm.visual_mean
+    return float(np.mean(np.square(z))), float(np.mean(np.square(raw)))
+
+
+def raw_validation_mse(net, norm, val: list[Recording]) -> float:
+    """MSE in raw AAM units over the validation speech frames (pooled), of overlap-averaged predictions."""
+    err = [np.square(predict(net, norm, r.mfcc, r.n_frames).astype(np.float64) - r.visual)
+           [slice(None) if r.speech is None else r.speech] for r in val]
+    return float(np.mean(np.concatenate(err)))
 
 
 def _first_mfccs(recs: list[Recording], n: int) -> list[Recording]:
@@ -147,8 +164,10 @@ def _trainer(train: list[Recording], val: list[Recording], base: SWDNNConfig, tr
         except TrainError as exc:  # a diverging trial of the search is a result, not a failure
             if "diverged" not in str(exc):
                 raise
-            return {"val_mse": math.inf, "best_epoch": 0, "epochs": 0}
-        return {"val_mse": round(r.best_val_mse, 6), "best_epoch": r.best_epoch, "epochs": len(r.history)}
+            return {"val_mse": math.inf, "val_mse_raw": math.inf, "best_epoch": 0, "epochs": 0}
+        return {"val_mse": round(r.best_val_mse, 6),
+                "val_mse_raw": round(raw_validation_mse(r.net, r.normaliser, _first_mfccs(val, n)), 1),
+                "best_epoch": r.best_epoch, "epochs": len(r.history)}
 
     return train_cell
 
@@ -176,24 +195,29 @@ def experiment_windows(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int
                                     visual_windows=list(visual_windows)),
                      cells, _trainer(train, val, base, TrainConfig(epochs=epochs, seed=seed, lr=lr), device),
                      desc="Table 1 cells")
-    best = min(rows, key=lambda r: r["val_mse"])
+    baselines = mean_baseline(train, val)
     with (out / "table1.csv").open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["visual_window \\ audio_window"] + [f"{a} ({audio_window_ms(a)} ms)" for a in audio_windows])
-        for v in visual_windows:
-            cell = {r["audio_window"]: r for r in rows if r["visual_window"] == v}
-            w.writerow([f"{v} ({visual_window_ms(v, corpus.fps):.0f} ms)"] +
-                       [(f"{cell[a]['val_mse']:.4f}" + (" *" if cell[a] is best else "")) if a in cell else ""
-                        for a in audio_windows])
-    baseline = mean_baseline(train, val)
-    _plot_table1(rows, audio_windows, visual_windows, best, out / "table1.png",
-                 title=f"Table 1: validation MSE (z-scored), {corpus.name}, {epochs} epochs per cell, lr {lr:g}\n"
-                       f"(always predicting the training mean: {baseline:.4f})",
-                 fps=corpus.fps)
+        for i, (col, units, fmt) in enumerate(UNITS):
+            best = min(rows, key=lambda r: r[col])
+            if i:
+                w.writerow([])
+            w.writerow([f"{units}: visual_window \\ audio_window"] +
+                       [f"{a} ({audio_window_ms(a)} ms)" for a in audio_windows])
+            for v in visual_windows:
+                cell = {r["audio_window"]: r for r in rows if r["visual_window"] == v}
+                w.writerow([f"{v} ({visual_window_ms(v, corpus.fps):.0f} ms)"] +
+                           [(f"{cell[a][col]:{fmt}}" + (" *" if cell[a] is best else "")) if a in cell else ""
+                            for a in audio_windows])
+    _plot_table1(rows, audio_windows, visual_windows, baselines, out / "table1.png",
+                 title=f"Table 1: validation MSE, {corpus.name}, {epochs} epochs per cell, lr {lr:g}", fps=corpus.fps)
     print((out / "table1.csv").read_text().replace(",", "\t"))
-    print(f"best: audio window {best['audio_window']} frames ({audio_window_ms(best['audio_window'])} ms), "
-          f"visual window {best['visual_window']} frames ({visual_window_ms(best['visual_window'], corpus.fps):.0f} "
-          f"ms): validation MSE {best['val_mse']:.4f}; always predicting the training mean: {baseline:.4f}")
+    for (col, units, fmt), baseline in zip(UNITS, baselines):
+        best = min(rows, key=lambda r: r[col])
+        print(f"best in {units}: audio window {best['audio_window']} frames ({audio_window_ms(best['audio_window'])} "
+              f"ms), visual window {best['visual_window']} frames "
+              f"({visual_window_ms(best['visual_window'], corpus.fps):.0f} ms): validation MSE {best[col]:{fmt}}; "
+              f"always predicting the training mean: {baseline:{fmt}}")
     return rows
 
 
@@ -206,32 +230,35 @@ def experiment_mfcc(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int = 
     rows = run_cells(out, _settings("mfcc", corpus, epochs, seed, base, lr=lr, n_mfccs=list(n_mfccs)), cells,
                      _trainer(train, val, base, TrainConfig(epochs=epochs, seed=seed, lr=lr), device),
                      desc="Figure 1 cells")
-    best = min(rows, key=lambda r: r["val_mse"])
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(5.5, 3.6), dpi=120)
-    ax.plot([r["n_mfcc"] for r in rows], [r["val_mse"] for r in rows], "o-", color="tab:blue")
-    ax.plot([best["n_mfcc"]], [best["val_mse"]], "o", ms=12, mfc="none", mec="tab:red", mew=2,
-            label=f"best: {best['n_mfcc']} MFCCs")
-    baseline = mean_baseline(train, val)
-    ax.axhline(baseline, ls="--", color="0.5", label=f"training mean: {baseline:.4f}")
-    ax.set_xlabel("number of MFCCs N")
-    ax.set_ylabel("validation MSE (z-scored)")
-    ax.set_xticks([r["n_mfcc"] for r in rows])
-    ax.set_title(f"Figure 1: {corpus.name}, windows {base.audio_window}/{base.visual_window}, {epochs} epochs, "
-                 f"lr {lr:g}",
-                 fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend()
+    baselines = mean_baseline(train, val)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), dpi=120)
+    for ax, (col, units, fmt), baseline in zip(axes, UNITS, baselines):
+        best = min(rows, key=lambda r: r[col])
+        ax.plot([r["n_mfcc"] for r in rows], [r[col] for r in rows], "o-", color="tab:blue")
+        ax.plot([best["n_mfcc"]], [best[col]], "o", ms=12, mfc="none", mec="tab:red", mew=2,
+                label=f"best: {best['n_mfcc']} MFCCs")
+        ax.set_xlabel("number of MFCCs N")
+        ax.set_ylabel(f"validation MSE ({units})")
+        ax.set_xticks([r["n_mfcc"] for r in rows])
+        ax.set_title(f"{units} (training mean: {baseline:{fmt}})", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.suptitle(f"Figure 1: {corpus.name}, windows {base.audio_window}/{base.visual_window}, {epochs} epochs, "
+                 f"lr {lr:g}", fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "figure1.png")
     plt.close(fig)
+    best = {col: min(rows, key=lambda r: r[col]) for col, _, _ in UNITS}
     for r in rows:
-        print(f"N = {r['n_mfcc']:2d}: validation MSE {r['val_mse']:.4f}" + ("  <- best" if r is best else ""))
-    print(f"always predicting the training mean: {baseline:.4f}")
+        print(f"N = {r['n_mfcc']:2d}: validation MSE {r['val_mse']:.4f} z-scored"
+              + ("  <- best" if r is best["val_mse"] else "      ")
+              + f", {r['val_mse_raw']:,.0f} raw" + ("  <- best" if r is best["val_mse_raw"] else ""))
+    print(f"always predicting the training mean: {baselines[0]:.4f} z-scored, {baselines[1]:,.0f} raw")
     return rows
 
 
@@ -277,34 +304,38 @@ def experiment_search(corpus: Corpus, out: Path, *, trials: int = 20, epochs: in
 
 
 # ------------------------------------------------------------------------------------------- figures
-def _plot_table1(rows, audio_windows, visual_windows, best, path: Path, *, title: str, fps: float) -> None:
+def _plot_table1(rows, audio_windows, visual_windows, baselines, path: Path, *, title: str, fps: float) -> None:
+    """Two heat maps side by side, z-scored and raw units, each with its best cell outlined."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    grid = np.full((len(visual_windows), len(audio_windows)), np.nan)
-    for r in rows:
-        grid[visual_windows.index(r["visual_window"]), audio_windows.index(r["audio_window"])] = r["val_mse"]
-    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
-    im = ax.imshow(grid, cmap="viridis_r", aspect="auto")
-    for i, v in enumerate(visual_windows):
-        for j, a in enumerate(audio_windows):
-            if np.isnan(grid[i, j]):
-                ax.text(j, i, "-", ha="center", va="center", color="0.5")
-                continue
-            is_best = v == best["visual_window"] and a == best["audio_window"]
-            ax.text(j, i, f"{grid[i, j]:.4f}", ha="center", va="center", fontsize=9,
-                    fontweight="bold" if is_best else "normal",
-                    color="white" if grid[i, j] > np.nanmean(grid) else "black")
-            if is_best:
-                ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="red", lw=2.5))
-    ax.set_xticks(range(len(audio_windows)), [f"{a}\n{audio_window_ms(a)} ms" for a in audio_windows])
-    ax.set_yticks(range(len(visual_windows)), [f"{v} ({visual_window_ms(v, fps):.0f} ms)" for v in visual_windows])
-    ax.set_xlabel("audio window (MFCC frames)")
-    ax.set_ylabel("visual window (video frames)")
-    ax.set_title(title, fontsize=9)
-    fig.colorbar(im, ax=ax, label="validation MSE")
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.4), dpi=120)
+    for ax, (col, units, fmt), baseline in zip(axes, UNITS, baselines):
+        best = min(rows, key=lambda r: r[col])
+        grid = np.full((len(visual_windows), len(audio_windows)), np.nan)
+        for r in rows:
+            grid[visual_windows.index(r["visual_window"]), audio_windows.index(r["audio_window"])] = r[col]
+        im = ax.imshow(grid, cmap="viridis_r", aspect="auto")
+        for i, v in enumerate(visual_windows):
+            for j, a in enumerate(audio_windows):
+                if np.isnan(grid[i, j]):
+                    ax.text(j, i, "-", ha="center", va="center", color="0.5")
+                    continue
+                is_best = v == best["visual_window"] and a == best["audio_window"]
+                ax.text(j, i, f"{grid[i, j]:{fmt}}", ha="center", va="center", fontsize=9,
+                        fontweight="bold" if is_best else "normal",
+                        color="white" if grid[i, j] > np.nanmean(grid) else "black")
+                if is_best:
+                    ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="red", lw=2.5))
+        ax.set_xticks(range(len(audio_windows)), [f"{a}\n{audio_window_ms(a)} ms" for a in audio_windows])
+        ax.set_yticks(range(len(visual_windows)), [f"{v} ({visual_window_ms(v, fps):.0f} ms)" for v in visual_windows])
+        ax.set_xlabel("audio window (MFCC frames)")
+        ax.set_ylabel("visual window (video frames)")
+        ax.set_title(f"{units} (training mean: {baseline:{fmt}})", fontsize=9)
+        fig.colorbar(im, ax=ax, label=f"validation MSE, {units}")
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

@@ -7,8 +7,8 @@ import pytest
 
 from swdnn.network import SWDNNConfig
 from synthesis.corpus import Corpus, Phone, write_lab
-from synthesis.experiments import (SEARCH_SPACE, ExperimentError, experiment_mfcc, experiment_search, experiment_windows,
-                                   search_trials, window_cells)
+from synthesis.experiments import (SEARCH_SPACE, ExperimentError, _load, experiment_mfcc, experiment_search,
+                                   experiment_windows, mean_baseline, raw_validation_mse, search_trials, window_cells)
 
 SMALL = SWDNNConfig(hidden=16, layers=1, dropout=0.0)
 
@@ -48,12 +48,18 @@ def test_windows_writes_table1_marks_the_best_cell_and_resumes(tmp_path, capsys)
     rows = experiment_windows(corpus, out, epochs=2, base=SMALL, audio_windows=(8, 16), visual_windows=(1, 3, 5))
     assert [(r["audio_window"], r["visual_window"]) for r in rows] == [(8, 1), (16, 1), (8, 3), (16, 3), (16, 5)]
     table = list(csv.reader((out / "table1.csv").open()))
-    assert table[0][1:] == ["8 (100 ms)", "16 (180 ms)"]
-    assert [r[0] for r in table[1:]] == ["1 (33 ms)", "3 (100 ms)", "5 (167 ms)"]
-    assert table[3][1] == ""  # 167 ms visual > 100 ms audio: not run
-    assert sum(c.endswith(" *") for r in table[1:] for c in r) == 1
-    best = min(rows, key=lambda r: r["val_mse"])
-    assert "best: audio window %d" % best["audio_window"] in capsys.readouterr().out
+    z, raw = table[:4], table[5:]  # the z-scored block, a blank row, the raw-units block
+    assert z[0] == ["z-scored: visual_window \\ audio_window", "8 (100 ms)", "16 (180 ms)"]
+    assert raw[0][0] == "raw AAM units: visual_window \\ audio_window" and table[4] == []
+    for block in (z, raw):
+        assert [r[0] for r in block[1:]] == ["1 (33 ms)", "3 (100 ms)", "5 (167 ms)"]
+        assert block[3][1] == ""  # 167 ms visual > 100 ms audio: not run
+        assert sum(c.endswith(" *") for r in block[1:] for c in r) == 1
+    assert all(np.isfinite(r["val_mse_raw"]) and r["val_mse_raw"] > 0 for r in rows)
+    printed = capsys.readouterr().out
+    for col, units in (("val_mse", "z-scored"), ("val_mse_raw", "raw AAM units")):
+        best = min(rows, key=lambda r: r[col])
+        assert f"best in {units}: audio window {best['audio_window']} frames" in printed
     assert (out / "table1.png").stat().st_size > 10_000
     # resume: drop the last finished cell, rerun, only it is trained again
     lines = (out / "results.csv").read_text().splitlines()
@@ -73,6 +79,22 @@ def test_mfcc_sweeps_the_number_of_cepstra(tmp_path, capsys):
     assert [r["n_mfcc"] for r in rows] == [13, 40] and all(np.isfinite(r["val_mse"]) for r in rows)
     assert (tmp_path / "m" / "figure1.png").is_file()
     assert "<- best" in capsys.readouterr().out
+
+
+def test_the_raw_validation_mse_of_a_network_that_predicts_the_training_mean_is_the_baselines(tmp_path):
+    import torch
+
+    from swdnn.network import SWDNN
+    from swdnn.train import normaliser_for
+
+    train, val = _load(fake_corpus(tmp_path / "c"), n_mfcc=25)
+    net = SWDNN(SWDNNConfig(hidden=8, layers=1, visual_dims=3)).eval()
+    with torch.no_grad():  # a zero output layer: z-scored 0 everywhere, the training mean in raw units
+        net.net[-1].weight.zero_()
+        net.net[-1].bias.zero_()
+    z, raw = mean_baseline(train, val)
+    assert raw_validation_mse(net, normaliser_for(train), val) == pytest.approx(raw, rel=1e-5)
+    assert raw > 10 * z  # the fake visual features' variance is well above 1
 
 
 def test_search_trials_are_drawn_from_the_papers_ranges_and_ranked(tmp_path, monkeypatch):
