@@ -38,7 +38,7 @@ N_MFCCS = (13, 20, 25, 30, 35, 40)
 SEARCH_SPACE = {"layers": (1, 7), "hidden": (100, 4000), "dropout": (0.0, 0.9), "lr": (1e-5, 1e-2)}
 
 
-UNITS = (("val_mse", "z-scored", ".4f"), ("val_mse_raw", "raw AAM units", ",.0f"))  # column, name, format
+UNITS = (("val_mse", "z-scored", ".4f"), ("val_mse_raw", "raw AAM units", ".0f"))  # column, name, format
 
 
 class ExperimentError(ValueError):
@@ -257,8 +257,8 @@ def experiment_mfcc(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int = 
     for r in rows:
         print(f"N = {r['n_mfcc']:2d}: validation MSE {r['val_mse']:.4f} z-scored"
               + ("  <- best" if r is best["val_mse"] else "      ")
-              + f", {r['val_mse_raw']:,.0f} raw" + ("  <- best" if r is best["val_mse_raw"] else ""))
-    print(f"always predicting the training mean: {baselines[0]:.4f} z-scored, {baselines[1]:,.0f} raw")
+              + f", {r['val_mse_raw']:.0f} raw" + ("  <- best" if r is best["val_mse_raw"] else ""))
+    print(f"always predicting the training mean: {baselines[0]:.4f} z-scored, {baselines[1]:.0f} raw")
     return rows
 
 

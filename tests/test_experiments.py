@@ -55,6 +55,7 @@ def test_windows_writes_table1_marks_the_best_cell_and_resumes(tmp_path, capsys)
         assert [r[0] for r in block[1:]] == ["1 (33 ms)", "3 (100 ms)", "5 (167 ms)"]
         assert block[3][1] == ""  # 167 ms visual > 100 ms audio: not run
         assert sum(c.endswith(" *") for r in block[1:] for c in r) == 1
+        assert all(float(c.removesuffix(" *")) > 0 for r in block[1:] for c in r[1:] if c)  # plain numbers
     assert all(np.isfinite(r["val_mse_raw"]) and r["val_mse_raw"] > 0 for r in rows)
     printed = capsys.readouterr().out
     for col, units in (("val_mse", "z-scored"), ("val_mse_raw", "raw AAM units")):
