@@ -510,8 +510,8 @@ parameter units over the speech frames, as in the paper.
 MSE: mean over frames and dimensions per sentence, then mean and standard error over sentences.
 Correlation: per sentence and dimension, averaged over dimensions, then over sentences; "flattened r"
 correlates all test speech frames and dimensions as one vector (so it also rewards getting each
-dimension's mean right: the constant training mean scores well above zero on it). The last column is
-smoothness, the mean absolute frame-to-frame change (the ground truth's is the target), and the
+dimension's mean right: the constant training mean scores well above zero on it). Then two columns
+on smoothness: the mean absolute frame-to-frame change (the ground truth's is the target), and the
 error of the change, the mean absolute difference between predicted and true frame-to-frame changes
 (zero when a trajectory moves as the ground truth does; jitter and over-smoothing both raise it). The
 paper's figures are for KB-2k, in its own AAM's units.
