@@ -68,8 +68,8 @@ def normaliser_for(recordings: list[Recording]) -> Normaliser:
     """Training statistics: MFCCs over all frames (the audio windows reach into the silence), AAM
     parameters over the speech frames (the targets), so that z = 0 is the training mean the paper's
     "always the mean" baseline predicts and that baseline scores an MSE of about 1."""
-    speech = [r.visual if r.speech is None else r.visual[r.speech] for r in recordings]
-    return Normaliser.fit(np.concatenate([r.mfcc for r in recordings]), np.concatenate(speech))
+    return Normaliser.fit(np.concatenate([r.mfcc for r in recordings]),
+                          np.concatenate([r.visual[r.speech_rows] for r in recordings]))
 
 
 def mean_baseline_mse(data: WindowedData) -> float:

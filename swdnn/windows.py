@@ -150,6 +150,11 @@ class Recording:
     visual: np.ndarray | None = None
     speech: np.ndarray | None = None
 
+    @property
+    def speech_rows(self) -> np.ndarray | slice:
+        """Index of the speech frames into ``visual`` (or any per-frame array): ``speech``, or every frame."""
+        return slice(None) if self.speech is None else self.speech
+
 
 @dataclass
 class WindowedData:
@@ -205,7 +210,7 @@ def windowed(
         if len(rec.visual) != rec.n_frames:
             raise WindowError(f"recording {r}: visual has {len(rec.visual)} frames, n_frames={rec.n_frames}")
         is_speech = np.zeros(rec.n_frames, dtype=bool)
-        is_speech[rec.speech if rec.speech is not None else slice(None)] = True
+        is_speech[rec.speech_rows] = True
         rows = np.flatnonzero(is_speech) if speech_only else np.arange(rec.n_frames)
         ai = audio_window_indices(rec.n_frames, len(rec.mfcc), audio_window=audio_window, fps=fps,
                                   mfcc_rate=mfcc_rate)

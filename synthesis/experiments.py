@@ -55,22 +55,19 @@ def _load(corpus: Corpus, n_mfcc: int = 40) -> tuple[list[Recording], list[Recor
     return train, val
 
 
-def _speech(r: Recording) -> np.ndarray:
-    return r.visual if r.speech is None else r.visual[r.speech]
-
-
 def mean_baseline(train: list[Recording], val: list[Recording]) -> tuple[float, float]:
     """Validation MSE of always predicting the training mean, over the speech frames: (z-scored, raw)."""
     norm = normaliser_for(train)
-    z = np.concatenate([norm.visual_z(_speech(r)) for r in val]).astype(np.float64)
-    raw = np.concatenate([_speech(r) for r in val]).astype(np.float64) - norm.visual_mean
+    speech = np.concatenate([r.visual[r.speech_rows] for r in val])
+    z = norm.visual_z(speech).astype(np.float64)
+    raw = speech.astype(np.float64) - norm.visual_mean
     return float(np.mean(np.square(z))), float(np.mean(np.square(raw)))
 
 
 def raw_validation_mse(net, norm, val: list[Recording]) -> float:
     """MSE in raw AAM units over the validation speech frames (pooled), of overlap-averaged predictions."""
-    err = [np.square(predict(net, norm, r.mfcc, r.n_frames).astype(np.float64) - r.visual)
-           [slice(None) if r.speech is None else r.speech] for r in val]
+    err = [np.square(predict(net, norm, r.mfcc, r.n_frames).astype(np.float64) - r.visual)[r.speech_rows]
+           for r in val]
     return float(np.mean(np.concatenate(err)))
 
 
