@@ -193,6 +193,8 @@ class VideoInfo:
     video_start_s: float
     audio_start_s: float | None
     duration_s: float
+    video_duration_s: float  # the stream's own length, s (the container's duration is the longer stream's)
+    audio_duration_s: float | None
 
 
 def probe_mp4(path: str | os.PathLike, *, count_frames: bool = True) -> VideoInfo:
@@ -208,6 +210,8 @@ def probe_mp4(path: str | os.PathLike, *, count_frames: bool = True) -> VideoInf
             a = c.streams.audio[0] if c.streams.audio else None
             v_start = float(v.start_time * v.time_base) if v.start_time is not None else 0.0
             a_start = float(a.start_time * a.time_base) if a is not None and a.start_time is not None else None
+            v_length = float(v.duration * v.time_base) if v.duration else 0.0
+            a_length = float(a.duration * a.time_base) if a is not None and a.duration else None
             n = 0
             if count_frames:
                 for _ in c.decode(v):
@@ -226,6 +230,8 @@ def probe_mp4(path: str | os.PathLike, *, count_frames: bool = True) -> VideoInf
                 video_start_s=v_start,
                 audio_start_s=a_start,
                 duration_s=float(c.duration / 1e6) if c.duration else 0.0,
+                video_duration_s=v_length,
+                audio_duration_s=a_length,
             )
     except MediaError:
         raise

@@ -98,8 +98,9 @@ def make_study(media_root, tmp_path):
     return make
 
 
-def answer_all(participant, choose=lambda trial: "real", *, rt=500):
-    """Answer every trial of ``participant`` through the service; returns the last Answer."""
+def answer_all(participant, choose=lambda trial: ("real", "synthesised")[trial.index % 2], *, rt=500):
+    """Answer every trial of ``participant`` through the service (by default real and synthesised in turn,
+    so that the straight-lining rule keeps them); returns the last Answer."""
     from evaluation.study.services import trial_answer
 
     answer = None

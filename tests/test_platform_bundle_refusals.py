@@ -58,8 +58,8 @@ def case_manifest_not_object(tmp):
 
 
 def case_unsupported_format(tmp):
-    m = good() | {"format": 2}
-    return write_bundle(tmp / "b.zip", m), "manifest format 2 is not supported"
+    m = good() | {"format": 3}
+    return write_bundle(tmp / "b.zip", m), r"manifest format 3 is not supported \(this site reads formats 1 and 2\)"
 
 
 def case_unknown_key(tmp):

@@ -37,7 +37,7 @@ def test_export_writes_every_file(tmp_path, media_root, capsys):
     call_command("export_results", "x", out=str(tmp_path / "out"))
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted([
         "responses.csv", "per_sentence.csv", "per_condition.csv", "pairwise.csv", "per_participant.csv",
-        "figure2.png", "figure2.svg"])
+        "mixed_effects.csv", "figure2.png", "figure2.svg"])
     assert "1 participants (1 finished), 6 responses, 1 analysed" in capsys.readouterr().out
     with pytest.raises(CommandError, match=r"no study 'nope' \(studies: x\)"):
         call_command("export_results", "nope", out=str(tmp_path / "out"))

@@ -14,6 +14,7 @@ pytestmark = pytest.mark.django_db
 
 def test_the_first_five_responses_are_stored_flagged_and_excluded(make_study):
     study = make_study("fam", 4)  # 12 clips, familiarisation 5
+    services.study_update(study, exclude_straight_lining=False)  # all analysed answers alike, on purpose
     p = services.participant_start(study=study)
     # the familiarisation trials are answered "real", every analysed one "synthesised"
     answer_all(p, lambda t: "real" if t.familiarisation else "synthesised")

@@ -40,13 +40,15 @@ def test_exported_aggregates_equal_a_recomputation_from_responses_csv(make_study
     out = tmp_path / "results"
     names = sorted(path.name for path in export_results(study, out))
     assert names == sorted(["responses.csv", "per_sentence.csv", "per_condition.csv", "pairwise.csv",
-                            "per_participant.csv", "figure2.png", "figure2.svg"])
+                            "per_participant.csv", "mixed_effects.csv", "figure2.png", "figure2.svg"])
     responses = read_csv(out / "responses.csv")
     assert len(responses) == 7 * 12
     assert set(responses[0]) >= {"participant", "trial_index", "sentence", "condition", "response",
-                                 "reaction_time_ms", "played_to_end", "familiarisation"}
+                                 "reaction_time_ms", "played_to_end", "familiarisation", "excluded",
+                                 "exclusion_reason"}
     kept = [r for r in responses if r["familiarisation"] == "0"]
     assert len(kept) == 7 * 7
+    kept = [r for r in kept if r["excluded"] == "false"]  # an excluded participant leaves every aggregate
     by_sentence, by_condition = defaultdict(list), defaultdict(list)
     for r in kept:
         value = 1 if r["response"] == "real" else 0

@@ -4,8 +4,9 @@ The bundle comes from an upload, so nothing in it is trusted: the archive is cap
 count, entry names are checked before anything is written (no absolute paths, no ``..``, no links, no
 encrypted or unnamed files), every entry is read with a byte limit (a zip bomb stops at the limit,
 whatever its header claims), the manifest is checked against the format in DESIGN.md, and every clip
-is probed and must be a playable H.264 video with audio. Clips are then remuxed without any metadata,
-so that nothing inside a file can name its condition.
+is probed and must be a playable H.264 video with audio whose sound and picture start together and
+last equally (within a frame). Clips are then remuxed without any metadata, so that nothing inside a
+file can name its condition. Format 2 adds catch trials: clips whose right answer is known.
 
 :func:`read_bundle` writes only into the folder it is given and raises :class:`BundleError`, whose
 message says what is wrong, for anything it refuses.
@@ -26,8 +27,13 @@ MAX_MANIFEST_BYTES = 2 * 1024 * 1024
 MAX_CLIP_BYTES = 100 * 1024 * 1024
 MAX_SENTENCES = 2000
 SENTENCE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+FORMATS = (1, 2)
 TOP_LEVEL_KEYS = {"format", "name", "conditions", "real_condition", "sentences"}
 SENTENCE_KEYS = {"id", "text", "clips", "practice"}
+CATCH_KEYS = {"id", "clip", "answer"}
+CATCH_ANSWERS = {"Real": "real", "Synthesised": "synthesised"}  # the manifest's word -> the stored response
+MAX_CATCH_TRIALS = 50
+CATCH_CONDITION = "catch"  # a catch clip's condition, in the database and in responses.csv
 
 
 class BundleError(ValueError):
@@ -52,11 +58,19 @@ class BundleSentence:
 
 
 @dataclass(frozen=True)
+class BundleCatch:
+    key: str
+    answer: str  # the right response: "real" or "synthesised"
+    clip: BundleClip
+
+
+@dataclass(frozen=True)
 class Bundle:
     name: str
     conditions: list[str]
     real_condition: str
     sentences: list[BundleSentence]
+    catch_trials: list[BundleCatch] = field(default_factory=list)
 
 
 def read_bundle(zip_path: str | Path, *, workdir: str | Path, max_bytes: int) -> Bundle:
@@ -142,12 +156,14 @@ def check_manifest(manifest) -> None:
     """Refuse a manifest that breaks the study-bundle format, naming the first problem found."""
     if not isinstance(manifest, dict):
         raise BundleError(f"manifest.json must hold a JSON object, got {type(manifest).__name__}")
-    unknown = set(manifest) - TOP_LEVEL_KEYS
-    if unknown:
-        raise BundleError(f"manifest.json has unknown keys {sorted(unknown)}; expected {sorted(TOP_LEVEL_KEYS)}")
     fmt = manifest.get("format")
-    if fmt != 1 or isinstance(fmt, bool):
-        raise BundleError(f"manifest format {fmt!r} is not supported (this site reads format 1)")
+    if fmt not in FORMATS or isinstance(fmt, bool):
+        raise BundleError(f"manifest format {fmt!r} is not supported (this site reads formats 1 and 2)")
+    allowed = TOP_LEVEL_KEYS | ({"catch_trials"} if fmt == 2 else set())
+    unknown = set(manifest) - allowed
+    if unknown:
+        raise BundleError(f"manifest.json has unknown keys {sorted(unknown)} for format {fmt}; "
+                          f"expected {sorted(allowed)}")
     name = manifest.get("name")
     if not isinstance(name, str) or not name.strip() or len(name) > 200:
         raise BundleError("manifest name must be a non-empty string of at most 200 characters")
@@ -155,6 +171,8 @@ def check_manifest(manifest) -> None:
     if (not isinstance(conditions, list) or not 2 <= len(conditions) <= 10
             or not all(isinstance(c, str) and c.strip() and len(c) <= 64 for c in conditions)):
         raise BundleError(f"manifest conditions must be a list of 2 to 10 names, got {conditions!r}")
+    if CATCH_CONDITION in conditions:
+        raise BundleError(f"manifest conditions {conditions} use {CATCH_CONDITION!r}, the name kept for catch trials")
     if len(set(conditions)) != len(conditions):
         raise BundleError(f"manifest conditions {conditions} name a condition twice")
     real = manifest.get("real_condition")
@@ -192,24 +210,49 @@ def check_manifest(manifest) -> None:
             raise BundleError(f"{where} clips must have one per condition: "
                               f"missing {sorted(missing)}, unknown {sorted(extra)}")
         for condition, member in clips.items():
-            if not isinstance(member, str) or not member:
-                raise BundleError(f"{where} clip for {condition!r} must be a path inside the bundle")
-            try:
-                _check_entry_name(member)
-            except BundleError as exc:
-                raise BundleError(f"{where} clip for {condition!r}: {exc}") from None
-            if not member.lower().endswith(".mp4"):
-                raise BundleError(f"{where} clip {member!r} for {condition!r} is not an .mp4 file")
-            if member in seen_paths:
-                raise BundleError(f"{where} clip {member!r} is named twice in the manifest")
-            seen_paths.add(member)
+            _check_clip_path(member, f"{where} clip for {condition!r}", seen_paths)
     if all(s.get("practice", False) for s in sentences):
         raise BundleError("every sentence is marked practice; there is nothing to analyse")
+    _check_catch_trials(manifest.get("catch_trials", []), seen_ids, seen_paths)
+
+
+def _check_clip_path(member, where: str, seen_paths: set) -> None:
+    if not isinstance(member, str) or not member:
+        raise BundleError(f"{where} must be a path inside the bundle")
+    try:
+        _check_entry_name(member)
+    except BundleError as exc:
+        raise BundleError(f"{where}: {exc}") from None
+    if not member.lower().endswith(".mp4"):
+        raise BundleError(f"{where}: {member!r} is not an .mp4 file")
+    if member in seen_paths:
+        raise BundleError(f"{where}: {member!r} is named twice in the manifest")
+    seen_paths.add(member)
+
+
+def _check_catch_trials(catch, seen_ids: set, seen_paths: set) -> None:
+    if not isinstance(catch, list) or len(catch) > MAX_CATCH_TRIALS:
+        raise BundleError(f"manifest catch_trials must be a list of at most {MAX_CATCH_TRIALS} objects")
+    for i, trial in enumerate(catch):
+        where = f"catch trial {i + 1}"
+        if not isinstance(trial, dict) or set(trial) != CATCH_KEYS:
+            raise BundleError(f"{where} must be an object with exactly the keys {sorted(CATCH_KEYS)}")
+        key = trial["id"]
+        if not isinstance(key, str) or not SENTENCE_ID.match(key):
+            raise BundleError(f"{where} id {key!r} must be 1-100 letters, digits, '.', '_' or '-'")
+        where = f"catch trial {key!r}"
+        if key in seen_ids:
+            raise BundleError(f"{where}: the id is already used by a sentence or another catch trial")
+        seen_ids.add(key)
+        if trial["answer"] not in CATCH_ANSWERS:
+            raise BundleError(f"{where} answer must be one of {sorted(CATCH_ANSWERS)}, got {trial['answer']!r}")
+        _check_clip_path(trial["clip"], f"{where} clip", seen_paths)
 
 
 # ------------------------------------------------------------------------------------------ clips
 def _extract(archive, members, manifest, workdir: Path) -> Bundle:
-    named = {member for s in manifest["sentences"] for member in s["clips"].values()}
+    catch = manifest.get("catch_trials", [])
+    named = {member for s in manifest["sentences"] for member in s["clips"].values()} | {c["clip"] for c in catch}
     extra = sorted(set(members) - named - {"manifest.json"})
     if extra:
         raise BundleError(f"the bundle holds files the manifest does not name: {extra[:5]}"
@@ -218,24 +261,28 @@ def _extract(archive, members, manifest, workdir: Path) -> Bundle:
     if missing:
         raise BundleError(f"the manifest names clips missing from the bundle: {missing[:5]}")
     workdir.mkdir(parents=True, exist_ok=True)
-    sentences = []
-    for n, s in enumerate(manifest["sentences"]):
-        clips = {}
-        for condition in manifest["conditions"]:
-            member = s["clips"][condition]
-            raw = workdir / f"raw-{n}-{len(clips)}.mp4"
-            with open(raw, "wb") as out:
-                _read_member(archive, members[member], MAX_CLIP_BYTES, out=out)
-            clean = workdir / f"clip-{n}-{len(clips)}.mp4"
-            info = _probe_clip(raw, member)
-            try:
-                remux_without_metadata(raw, clean)
-            except Exception as exc:  # PyAV raises many classes
-                raise BundleError(f"clip {member!r} could not be rewritten ({exc})") from None
-            raw.unlink()
-            clips[condition] = BundleClip(condition, member, clean, clean.stat().st_size, info.duration_s)
-        sentences.append(BundleSentence(s["id"], s.get("text", ""), s.get("practice", False), clips))
-    return Bundle(manifest["name"].strip(), list(manifest["conditions"]), manifest["real_condition"], sentences)
+    count = iter(range(len(named)))
+
+    def clean_clip(condition: str, member: str) -> BundleClip:
+        n = next(count)
+        raw, clean = workdir / f"raw-{n}.mp4", workdir / f"clip-{n}.mp4"
+        with open(raw, "wb") as out:
+            _read_member(archive, members[member], MAX_CLIP_BYTES, out=out)
+        info = _probe_clip(raw, member)
+        try:
+            remux_without_metadata(raw, clean)
+        except Exception as exc:  # PyAV raises many classes
+            raise BundleError(f"clip {member!r} could not be rewritten ({exc})") from None
+        raw.unlink()
+        return BundleClip(condition, member, clean, clean.stat().st_size, info.duration_s)
+
+    sentences = [BundleSentence(s["id"], s.get("text", ""), s.get("practice", False),
+                                {c: clean_clip(c, s["clips"][c]) for c in manifest["conditions"]})
+                 for s in manifest["sentences"]]
+    catch_trials = [BundleCatch(c["id"], CATCH_ANSWERS[c["answer"]], clean_clip(CATCH_CONDITION, c["clip"]))
+                    for c in catch]
+    return Bundle(manifest["name"].strip(), list(manifest["conditions"]), manifest["real_condition"], sentences,
+                  catch_trials)
 
 
 def _probe_clip(path: Path, member: str):
@@ -250,5 +297,16 @@ def _probe_clip(path: Path, member: str):
         raise BundleError(f"clip {member!r} has no audio; every clip needs its sound")
     if info.frames == 0 or info.duration_s <= 0:
         raise BundleError(f"clip {member!r} has no frames")
+    frame = 1 / info.fps if info.fps else 0.04
+    late = info.audio_start_s - info.video_start_s if info.audio_start_s is not None else 0.0
+    if abs(late) > frame + 1e-6:
+        raise BundleError(f"clip {member!r}: its sound starts {abs(late) * 1000:.0f} ms "
+                          f"{'after' if late > 0 else 'before'} its picture; sound and picture must start "
+                          f"together (within a frame, {frame * 1000:.0f} ms)")
+    longer = (info.audio_duration_s or 0.0) - info.video_duration_s
+    if info.audio_duration_s is not None and info.video_duration_s and abs(longer) > frame + 1e-6:
+        raise BundleError(f"clip {member!r}: its sound lasts {info.audio_duration_s:.3f} s and its picture "
+                          f"{info.video_duration_s:.3f} s; they must last equally (within a frame, "
+                          f"{frame * 1000:.0f} ms)")
     return info
 

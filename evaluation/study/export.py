@@ -1,64 +1,69 @@
-"""The study's results as files: responses.csv, the aggregates, the tests, and the Figure 2 chart.
+"""The study's results as files: responses.csv, the aggregates, the tests, the mixed-effects model and the
+Figure 2 chart. Tables are built and written with pandas.
 
 ``results_files(study)`` returns them as bytes (the dashboard serves them); ``export_results`` writes
 them into a folder, each file atomically.
 """
 from __future__ import annotations
 
-import csv
 import io
 import os
+from dataclasses import fields
 import tempfile
 from pathlib import Path
 
 from . import stats
 from .models import Study
-from .selectors import response_rows, study_sentences
+from .selectors import RESPONSE_COLUMNS, analysed, response_table, study_sentences
 
 RESULT_FILES = ("responses.csv", "per_sentence.csv", "per_condition.csv", "pairwise.csv",
-                "per_participant.csv", "figure2.png", "figure2.svg")
-RESPONSE_COLUMNS = ["participant", "trial_index", "sentence", "condition", "response", "real",
-                    "reaction_time_ms", "played_to_end", "familiarisation", "answered_at"]
+                "per_participant.csv", "mixed_effects.csv", "figure2.png", "figure2.svg")
 
 
-def _csv(header: list[str], rows) -> bytes:
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(header)
-    writer.writerows(rows)
-    return buf.getvalue().encode("utf-8")
+def _csv(table) -> bytes:
+    return table.to_csv(index=False, lineterminator="\n", float_format="%.6f").encode("utf-8")
 
 
-def _f(x: float) -> str:
-    return f"{x:.6f}"
+def _rates(keys: list[tuple], rates: dict, names: list[str]):
+    """One row per key: the key's columns, then n, real, mean_real (empty when n = 0) and the interval."""
+    import pandas as pd
+
+    empty = stats.rate([])
+    rows = [(*key, x.n, x.k, x.mean if x.n else None, x.low, x.high)
+            for key in keys for x in [rates.get(key if len(key) > 1 else key[0], empty)]]
+    return pd.DataFrame(rows, columns=[*names, "n", "real", "mean_real", "ci95_low", "ci95_high"])
 
 
 def results_files(study: Study) -> dict[str, bytes]:
-    rows = response_rows(study)
-    analysed = [stats.Response(r.participant, r.sentence, r.condition, r.real) for r in rows if not r.familiarisation]
+    """Every result file; aggregates, tests and figures use :func:`selectors.analysed` responses only."""
+    import pandas as pd
+
+    table = response_table(study)
+    responses = analysed(table)
     conditions, real = study.conditions(), study.real_condition()
     sentences = study_sentences(study)
-    by_sentence = stats.per_sentence(analysed)
-    by_condition = stats.per_condition(analysed)
-    empty = stats.rate([])
+    by_sentence = stats.per_sentence(responses)
+    export = table[RESPONSE_COLUMNS].copy()
+    export["played_to_end"] = export["played_to_end"].astype(int)
+    export["familiarisation"] = export["familiarisation"].astype(int)
+    export["excluded"] = export["excluded"].map({True: "true", False: "false"})
+    fit = stats.mixed_effects(responses, conditions=conditions, real_condition=real)
+    mixed = pd.DataFrame([vars(e) for e in fit.effects] if fit else [], columns=[f.name for f in fields(stats.MixedEffect)])
+    if fit:
+        mixed["participant_sd"], mixed["sentence_sd"] = fit.participant_sd, fit.sentence_sd
     files = {
-        "responses.csv": _csv(RESPONSE_COLUMNS, (
-            [r.participant, r.trial_index, r.sentence, r.condition, r.response, r.real,
-             "" if r.reaction_time_ms is None else r.reaction_time_ms, int(r.played_to_end),
-             int(r.familiarisation), r.answered_at] for r in rows)),
-        "per_sentence.csv": _csv(["sentence", "condition", "n", "real", "mean_real", "ci95_low", "ci95_high"], (
-            [s, c, x.n, x.k, _f(x.mean) if x.n else "", _f(x.low), _f(x.high)]
-            for s in sentences for c in conditions for x in [by_sentence.get((s, c), empty)])),
-        "per_condition.csv": _csv(["condition", "n", "real", "mean_real", "ci95_low", "ci95_high"], (
-            [c, x.n, x.k, _f(x.mean) if x.n else "", _f(x.low), _f(x.high)]
-            for c in conditions for x in [by_condition.get(c, empty)])),
-        "pairwise.csv": _csv(["condition_a", "condition_b", "test", "statistic", "p", "p_holm", "n"], (
-            [t.a, t.b, t.test, _f(t.statistic), _f(t.p), _f(t.p_holm), t.n]
-            for t in stats.pairwise(analysed, conditions))),
-        "per_participant.csv": _csv(["participant", "synthetic_condition", "hit_rate", "false_alarm_rate",
-                                     "d_prime", "criterion"], (
-            [d.participant, d.synthetic, _f(d.hit_rate), _f(d.false_alarm_rate), _f(d.d_prime), _f(d.criterion)]
-            for d in stats.detection(analysed, real_condition=real, conditions=conditions))),
+        "responses.csv": _csv(export),
+        "per_sentence.csv": _csv(_rates([(s, c) for s in sentences for c in conditions], by_sentence,
+                                        ["sentence", "condition"])),
+        "per_condition.csv": _csv(_rates([(c,) for c in conditions], stats.per_condition(responses), ["condition"])),
+        "pairwise.csv": _csv(pd.DataFrame(
+            [(t.a, t.b, t.test, t.statistic, t.p, t.p_holm, t.n) for t in stats.pairwise(responses, conditions)],
+            columns=["condition_a", "condition_b", "test", "statistic", "p", "p_holm", "n"])),
+        "per_participant.csv": _csv(pd.DataFrame(
+            [vars(d) for d in stats.detection(responses, real_condition=real, conditions=conditions)],
+            columns=["participant", "synthetic", "hit_rate", "false_alarm_rate", "d_prime", "criterion"])
+            .rename(columns={"synthetic": "synthetic_condition"})),
+        "mixed_effects.csv": _csv(mixed),
     }
     files["figure2.png"], files["figure2.svg"] = figure2(study.title, sentences, conditions, by_sentence)
     return files

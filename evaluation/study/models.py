@@ -10,7 +10,7 @@ import secrets
 from pathlib import Path
 
 from django.conf import settings
-from django.core.validators import MaxValueValidator, RegexValidator
+from django.core.validators import MaxValueValidator, MinValueValidator, RegexValidator
 from django.db import models
 
 RESPONSES = ("real", "synthesised")
@@ -45,6 +45,28 @@ class Study(models.Model):
     completion_redirect_url = models.URLField(blank=True, help_text=(
         "Optional. Where participants go when finished, e.g. a recruitment service's completion link; "
         "{code} is replaced by their completion code."))
+    # ---- who is analysed: each exclusion rule a setting, each reason recorded (selectors.exclusions)
+    catch_failures = models.PositiveSmallIntegerField(
+        "catch failures tolerated", default=0, validators=[MaxValueValidator(50)],
+        help_text="Catch trials a participant may get wrong and still be analysed; 0: any failure excludes.")
+    exclude_straight_lining = models.BooleanField(
+        "exclude straight-lining", default=True,
+        help_text="Exclude a participant who gave the same answer on every analysed trial.")
+    rushing_rt_ms = models.PositiveIntegerField(
+        "rushing: minimum reaction time (ms)", default=150, validators=[MaxValueValidator(10_000)],
+        help_text="Answers faster than this after the clip's end count as rushed; 0 turns the rule off.")
+    rushing_share = models.FloatField(
+        "rushing: tolerated share", default=0.25, validators=[MinValueValidator(0.0), MaxValueValidator(1.0)],
+        help_text="A participant with more than this share of rushed answers is excluded.")
+    # ---- the sound check before the first trial
+    sound_check = models.BooleanField(
+        default=True, help_text="Before the first trial, participants hear tones made by their browser and "
+                                "type how many; two failures end the session.")
+    screen_out_redirect_url = models.URLField(blank=True, help_text=(
+        "Optional. Where participants who fail the sound check go, e.g. a recruitment service's screen-out "
+        "link; {code} is replaced by the screen-out code."))
+    screen_out_code = models.CharField(max_length=64, blank=True, help_text=(
+        "Optional. The code shown to participants who fail the sound check (recruitment services ask for one)."))
     latin_square_next = models.PositiveIntegerField(default=0, editable=False)
     created_at = models.DateTimeField(auto_now_add=True)
 
@@ -82,6 +104,8 @@ class Sentence(models.Model):
     key = models.CharField(max_length=100)  # the manifest's id, e.g. "test-001"
     text = models.TextField(blank=True)
     practice = models.BooleanField(default=False)
+    catch_answer = models.CharField(max_length=16, blank=True, choices=[(r, r) for r in RESPONSES],
+                                    help_text="Set on a catch trial: the right response. Its one clip's condition is 'catch'.")
     position = models.PositiveIntegerField()  # order in the study, for the figure
 
     class Meta:
@@ -124,6 +148,9 @@ class Participant(models.Model):
     started_at = models.DateTimeField(auto_now_add=True)
     completed_at = models.DateTimeField(null=True, blank=True)
     completion_code = models.CharField(max_length=16, blank=True)
+    sound_check_failures = models.PositiveSmallIntegerField(default=0)
+    sound_check_passed_at = models.DateTimeField(null=True, blank=True)
+    screened_out_at = models.DateTimeField(null=True, blank=True)  # failed the sound check twice: no trials
 
     class Meta:
         constraints = [models.UniqueConstraint(

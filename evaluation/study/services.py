@@ -2,7 +2,9 @@
 
 Every function here is one transaction and checks its input; views and commands only call them. The
 rules of the paper's test live here: each participant's own random order (seed stored), the optional
-Latin-square design, familiarisation trials (flagged, never deleted), first answer wins.
+Latin-square design, familiarisation trials (flagged, never deleted), first answer wins; catch trials
+placed among the analysed trials at positions drawn per participant; the sound check before the first
+trial, whose second failure ends the session with no trials.
 """
 from __future__ import annotations
 
@@ -20,13 +22,15 @@ from django.db import transaction
 from django.db.models import Count
 from django.utils import timezone
 
-from .bundles import Bundle, BundleError, read_bundle
+from .bundles import CATCH_CONDITION, Bundle, BundleError, read_bundle
 from .models import RESPONSES, AuditEntry, Clip, Participant, Sentence, SentenceSet, Study, Trial
 
 log = logging.getLogger("evaluation.study")
 
 RECRUITMENT_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 MAX_REACTION_TIME_MS = 60 * 60 * 1000
+SOUND_CHECK_ATTEMPTS = 2  # the second failure screens the participant out
+SOUND_CHECK_TONES = (3, 7)  # the fewest and most tones a sound check plays
 
 
 class StudyClosed(Exception):
@@ -123,8 +127,8 @@ def _add_sentence_set(study: Study, bundle: Bundle, source_filename: str, moved:
             raise BundleError(
                 f"study {study.slug!r} has conditions {earlier.conditions} with real condition "
                 f"{earlier.real_condition!r}; this bundle has {bundle.conditions} with {bundle.real_condition!r}")
-        clash = sorted(study.sentences.filter(key__in=[s.key for s in bundle.sentences])
-                       .values_list("key", flat=True))
+        keys = [s.key for s in bundle.sentences] + [c.key for c in bundle.catch_trials]
+        clash = sorted(study.sentences.filter(key__in=keys).values_list("key", flat=True))
         if clash:
             raise BundleError(f"study {study.slug!r} already has sentences {clash[:5]}")
     sentence_set = SentenceSet.objects.create(
@@ -142,11 +146,19 @@ def _add_sentence_set(study: Study, bundle: Bundle, source_filename: str, moved:
                                        duration_s=bc.duration_s)
             bc.file.replace(clip.path)
             moved.append(clip.path)
+    for catch in bundle.catch_trials:
+        sentence = Sentence.objects.create(sentence_set=sentence_set, study=study, key=catch.key,
+                                           catch_answer=catch.answer, position=position)
+        position += 1
+        clip = Clip.objects.create(sentence=sentence, condition=CATCH_CONDITION, size_bytes=catch.clip.size_bytes,
+                                   duration_s=catch.clip.duration_s)
+        catch.clip.file.replace(clip.path)
+        moved.append(clip.path)
     return sentence_set
 
 
 def study_set_open(study: Study, is_open: bool) -> Study:
-    if is_open and not study.sentences.filter(practice=False).exists():
+    if is_open and not study.sentences.filter(practice=False, catch_answer="").exists():
         raise InvalidInput(f"study {study.slug!r} has no sentences yet; import a sentence set first")
     study.is_open = is_open
     study.save(update_fields=["is_open"])
@@ -159,6 +171,7 @@ class PlannedSentence:
     position: int  # fixed place in the study: the Latin square's column
     practice: bool
     clips: dict[str, int]  # condition -> clip id
+    catch: bool = False  # a catch trial: its one clip is shown to everyone, among the analysed trials
 
 
 def plan_trials(sentences: list[PlannedSentence], *, conditions: list[str], design: str,
@@ -169,11 +182,13 @@ def plan_trials(sentences: list[PlannedSentence], *, conditions: list[str], desi
     analysed sentence once, in condition ``conditions[(position + latin_row) % C]``, so that the C rows
     of the Latin square together show every clip once. Familiarisation trials come first: drawn from
     the practice sentences when there are any (the analysed trials then stay balanced), otherwise they
-    are the first ``familiarisation`` trials of the order, as in the paper.
+    are the first ``familiarisation`` trials of the order, as in the paper. Catch trials go last into
+    the analysed part, each at a position drawn from this participant's seed, never in familiarisation.
     """
     rng = random.Random(seed)
-    main = [s for s in sentences if not s.practice]
+    main = [s for s in sentences if not s.practice and not s.catch]
     practice = [s for s in sentences if s.practice]
+    catch = [clip for s in sentences if s.catch for clip in s.clips.values()]
     if design == Study.Design.BALANCED:
         if latin_row is None:
             raise InvalidInput("a balanced design needs the participant's Latin-square row")
@@ -181,11 +196,14 @@ def plan_trials(sentences: list[PlannedSentence], *, conditions: list[str], desi
     else:
         order = [clip for s in main for clip in s.clips.values()]
     rng.shuffle(order)
-    if not practice:
-        return [(clip, i < familiarisation) for i, clip in enumerate(order)]
-    pool = [clip for s in practice for clip in s.clips.values()]
-    rng.shuffle(pool)
-    warmup = [pool[i % len(pool)] for i in range(familiarisation)]
+    if practice:
+        pool = [clip for s in practice for clip in s.clips.values()]
+        rng.shuffle(pool)
+        warmup = [pool[i % len(pool)] for i in range(familiarisation)]
+    else:
+        warmup, order = order[:familiarisation], order[familiarisation:]
+    for clip in catch:
+        order.insert(rng.randint(0, len(order)), clip)
     return [(clip, True) for clip in warmup] + [(clip, False) for clip in order]
 
 
@@ -207,9 +225,10 @@ def participant_start(*, study: Study, prolific_pid: str = "", recruitment_study
             if existing is not None:
                 return existing
         conditions = study.conditions()
-        sentences = [PlannedSentence(s.position, s.practice, {c.condition: c.id for c in s.clips.all()})
+        sentences = [PlannedSentence(s.position, s.practice, {c.condition: c.id for c in s.clips.all()},
+                                     catch=bool(s.catch_answer))
                      for s in study.sentences.prefetch_related("clips")]
-        if not any(not s.practice for s in sentences):
+        if not any(not s.practice and not s.catch for s in sentences):
             raise StudyClosed(f"study {study.slug!r} has no sentences")
         row = _least_used_row(study, len(conditions)) if study.design == Study.Design.BALANCED else None
         seed = secrets.randbits(62)
@@ -225,9 +244,47 @@ def participant_start(*, study: Study, prolific_pid: str = "", recruitment_study
 
 
 def _least_used_row(study: Study, n_rows: int) -> int:
-    """The Latin-square row with fewest participants (withdrawn ones no longer count)."""
-    used = dict(study.participants.order_by().values_list("latin_square_row").annotate(n=Count("id")))
+    """The Latin-square row with fewest participants (withdrawn and screened-out ones no longer count)."""
+    used = dict(study.participants.filter(screened_out_at__isnull=True).order_by()
+                .values_list("latin_square_row").annotate(n=Count("id")))
     return min(range(n_rows), key=lambda r: (used.get(r, 0), r))
+
+
+def sound_check_tones(participant: Participant) -> int:
+    """How many tones the participant's current sound check plays, drawn from their seed and attempt."""
+    return random.Random(participant.seed * 8 + participant.sound_check_failures).randint(*SOUND_CHECK_TONES)
+
+
+@dataclass(frozen=True)
+class SoundCheck:
+    passed: bool
+    screened_out: bool  # the last attempt failed: the session ends, with no trials
+
+
+def participant_sound_check(*, participant: Participant, heard: str) -> SoundCheck:
+    """Score the number of tones the participant says they heard; the second failure screens them out.
+
+    A screened-out participant keeps their row (so the screen-out is stored and counted) and loses their
+    unanswered trials: they see none.
+    """
+    heard = heard.strip()
+    if not heard.isdigit() or len(heard) > 2:
+        raise InvalidInput(f"type the number of tones as digits, got {heard[:20]!r}")
+    with transaction.atomic():
+        p = Participant.objects.select_for_update().get(pk=participant.pk)
+        if not Study.objects.only("is_open").get(pk=p.study_id).is_open:
+            raise StudyClosed("this study is closed and takes no more responses")
+        if p.sound_check_passed_at is None and p.screened_out_at is None:
+            if int(heard) == sound_check_tones(p):
+                p.sound_check_passed_at = timezone.now()
+            else:
+                p.sound_check_failures += 1
+                if p.sound_check_failures >= SOUND_CHECK_ATTEMPTS:
+                    p.screened_out_at = timezone.now()
+                    p.trials.filter(response="").delete()
+            p.save(update_fields=["sound_check_failures", "sound_check_passed_at", "screened_out_at"])
+    participant.refresh_from_db()
+    return SoundCheck(p.sound_check_passed_at is not None, p.screened_out_at is not None)
 
 
 def trial_present(trial: Trial) -> None:

@@ -153,3 +153,195 @@ def detection(responses: list[Response], *, real_condition: str, conditions: lis
             h, f = (hk + 0.5) / (hn + 1), (fk + 0.5) / (fn + 1)
             out.append(Detection(participant, synthetic, h, f, z(h) - z(f), -(z(h) + z(f)) / 2))
     return out
+
+
+# ------------------------------------------------------------------------------------------ exclusion
+@dataclass(frozen=True)
+class ExclusionRules:
+    """The study's exclusion settings (see ``Study``): who leaves the analysis, and why."""
+
+    catch_failures: int = 0  # wrong catch answers tolerated
+    straight_lining: bool = True  # exclude the same answer on every analysed trial
+    rushing_rt_ms: int = 150  # answers faster than this after the clip's end are rushed; 0: rule off
+    rushing_share: float = 0.25  # more than this share of rushed answers excludes
+
+
+EXCLUSION_RULES = ("catch failures", "straight-lining", "rushing")
+
+
+def exclusions(responses, rules: ExclusionRules):
+    """Which participants the rules exclude, and why.
+
+    Parameters
+    ----------
+    responses : pandas.DataFrame
+        Answered trials, one row each, with columns ``participant``, ``response``, ``reaction_time_ms``
+        (ms from the clip's end, may be missing), ``familiarisation`` (bool) and ``catch_answer`` (the
+        right response of a catch trial, "" for every other trial). Familiarisation rows are ignored.
+
+    Returns
+    -------
+    pandas.DataFrame indexed by participant (every participant of ``responses``), one bool column per
+    rule of :data:`EXCLUSION_RULES`, ``excluded`` (any of them) and ``exclusion_reason`` (the reasons in
+    words, "; "-separated; "" when kept).
+    """
+    import pandas as pd
+
+    scored = responses[~responses["familiarisation"].astype(bool)]
+    people = pd.Index(responses["participant"].unique(), name="participant")
+    catch = scored[scored["catch_answer"] != ""]
+    analysed = scored[scored["catch_answer"] == ""]
+    wrong = (catch["response"] != catch["catch_answer"]).groupby(catch["participant"]).agg(["sum", "size"])
+    wrong = wrong.reindex(people, fill_value=0)
+    answers = analysed.groupby("participant")["response"].agg(["nunique", "size", "first"]).reindex(people)
+    rt = scored["reaction_time_ms"].astype(float)
+    rushed = (rt < rules.rushing_rt_ms).groupby(scored["participant"]).agg(["sum", "size"]).reindex(people, fill_value=0)
+
+    out = pd.DataFrame(index=people)
+    out["catch failures"] = wrong["sum"] > rules.catch_failures
+    out["straight-lining"] = rules.straight_lining & (answers["nunique"] == 1) & (answers["size"] >= 2)
+    out["rushing"] = (rules.rushing_rt_ms > 0) & (rushed["sum"] > rules.rushing_share * rushed["size"])
+    words = {
+        "catch failures": lambda p: f"catch failures: {wrong.at[p, 'sum']} of {wrong.at[p, 'size']} catch trials "
+                                    f"wrong (tolerated {rules.catch_failures})",
+        "straight-lining": lambda p: f"straight-lining: {answers.at[p, 'first']!r} on all "
+                                     f"{answers.at[p, 'size']:.0f} analysed trials",
+        "rushing": lambda p: f"rushing: {rushed.at[p, 'sum']} of {rushed.at[p, 'size']} answers under "
+                             f"{rules.rushing_rt_ms} ms after the clip's end (tolerated {rules.rushing_share:.0%})",
+    }
+    out["excluded"] = out[list(EXCLUSION_RULES)].any(axis=1)
+    out["exclusion_reason"] = [
+        "; ".join(words[rule](p) for rule in EXCLUSION_RULES if out.at[p, rule]) for p in out.index]
+    return out
+
+
+# ------------------------------------------------------------------------------------------- planning
+@dataclass(frozen=True)
+class Plan:
+    """How precise a condition's realism score is now, and how many participants a chosen precision needs."""
+
+    condition: str
+    n: int  # analysed responses
+    participants: int
+    per_participant: float  # responses per participant in this condition, m
+    mean: float
+    icc: float  # share of the answers' variance between participants, rho
+    design_effect: float  # 1 + (m - 1) * rho
+    half_width: float  # of the 95% interval now, allowing for the clustering
+    target: float  # the chosen half-width
+    participants_needed: int  # for ``target`` at the observed rate, m and rho
+
+
+def planning(responses: list[Response], conditions: list[str], *, target: float = 0.05) -> list[Plan]:
+    """Each condition's current 95% half-width and the participants needed for ``target``.
+
+    Answers of one participant are correlated, so n responses carry less than n independent answers:
+    the design effect is ``1 + (m - 1) * rho``, with m responses per participant and rho the
+    intra-participant correlation, estimated by the method of moments as the variance of the
+    per-participant proportions less their binomial part, over p (1 - p). The half-width is
+    ``z * sqrt(p (1 - p) * deff / n)``; the participants needed are ``z^2 p (1 - p) deff / (target^2 m)``.
+    p is (k + 2) / (n + 4) (Agresti-Coull), so a rate of 0 or 1 still plans for some uncertainty.
+    """
+    if not 0 < target < 0.5:
+        raise ValueError(f"target={target} must be a half-width between 0 and 0.5")
+    out = []
+    for condition in conditions:
+        per: dict[str, list[int]] = defaultdict(list)
+        for r in responses:
+            if r.condition == condition:
+                per[r.participant].append(r.real)
+        n = sum(len(v) for v in per.values())
+        if n == 0:
+            continue
+        k = sum(sum(v) for v in per.values())
+        p = (k + 2) / (n + 4)
+        m = n / len(per)
+        props = [sum(v) / len(v) for v in per.values()]
+        rho = 0.0
+        if len(per) > 1:
+            mean = sum(props) / len(props)
+            between = sum((x - mean) ** 2 for x in props) / (len(props) - 1)
+            binomial = sum(p * (1 - p) / len(v) for v in per.values()) / len(per)
+            rho = min(1.0, max(0.0, (between - binomial) / (p * (1 - p))))
+        deff = 1 + (m - 1) * rho
+        half = Z95 * math.sqrt(p * (1 - p) * deff / n)
+        needed = math.ceil(Z95 ** 2 * p * (1 - p) * deff / (target ** 2 * m))
+        out.append(Plan(condition, n, len(per), m, k / n, rho, deff, half, target, needed))
+    return out
+
+
+# ------------------------------------------------------------------------------------- mixed effects
+@dataclass(frozen=True)
+class MixedEffect:
+    term: str  # "GT" (the real condition: its log-odds) or "SW-DNN - GT" (a log-odds ratio)
+    condition: str
+    estimate: float  # log-odds (the real condition) or log-odds ratio against it
+    se: float
+    low: float  # 95% interval
+    high: float
+    p: float  # two-sided, H0: estimate = 0
+    prob: float  # P(judged real) in this condition for an average participant and sentence
+    prob_low: float
+    prob_high: float
+
+
+@dataclass(frozen=True)
+class MixedFit:
+    effects: list[MixedEffect]
+    participant_sd: float  # of the random intercepts, log-odds
+    sentence_sd: float
+    n: int
+    participants: int
+    sentences: int
+
+
+def mixed_effects(responses: list[Response], *, conditions: list[str], real_condition: str) -> MixedFit | None:
+    """Logistic regression of "judged real" on condition with crossed random intercepts.
+
+    ``logit P(real) = b0 + b_c + u_participant + v_sentence``, treatment-coded against the real
+    condition, u ~ N(0, s_p^2), v ~ N(0, s_s^2): statsmodels' ``BinomialBayesMixedGLM`` fitted at its
+    posterior mode (``fit_map``, weak priors: fixed effects N(0, 2^2), log-SDs N(0, 1)) with the Laplace
+    covariance. Mean-field variational Bayes (``fit_vb``) was measured to understate the fixed effects'
+    uncertainty (its 95% intervals covered the truth in 20-70% of simulated studies; the Laplace ones in
+    90-94%, ``python -m evaluation.study.simulate``). None when there is too little to fit (fewer than
+    two participants, sentences or conditions seen).
+    """
+    import warnings
+
+    import numpy as np
+    import pandas as pd
+    from statsmodels.genmod.bayes_mixed_glm import BinomialBayesMixedGLM
+
+    data = pd.DataFrame(responses, columns=["participant", "sentence", "condition", "real"])
+    seen = [c for c in conditions if c in set(data["condition"])]
+    if real_condition not in seen or len(seen) < 2 or data["participant"].nunique() < 2 \
+            or data["sentence"].nunique() < 2:
+        return None
+    data["condition"] = pd.Categorical(data["condition"], categories=[real_condition] +
+                                       [c for c in seen if c != real_condition])
+    model = BinomialBayesMixedGLM.from_formula(
+        "real ~ condition", {"participant": "0 + C(participant)", "sentence": "0 + C(sentence)"}, data,
+        vcp_p=1.0, fe_p=2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the optimiser's convergence chatter; the result is checked below
+        fit = model.fit_map()
+    columns = list(data["condition"].cat.categories)  # the model's fixed effects, in this order
+    k = len(columns)
+    mean, cov = np.asarray(fit.fe_mean), np.asarray(fit.cov_params())[:k, :k]
+    if not np.isfinite(cov).all():
+        return None
+    norm = NormalDist()
+    effects = []
+    for j, condition in enumerate(columns):
+        est, se = float(mean[j]), float(math.sqrt(cov[j, j]))
+        # the condition's own log-odds: b0, or b0 + b_c with its covariance
+        cell, cell_se = (est, se) if j == 0 else (float(mean[0] + mean[j]),
+                                                  float(math.sqrt(cov[0, 0] + cov[j, j] + 2 * cov[0, j])))
+        expit = lambda x: 1 / (1 + math.exp(-x))  # noqa: E731
+        effects.append(MixedEffect(
+            condition if j == 0 else f"{condition} - {real_condition}", condition, est, se,
+            est - Z95 * se, est + Z95 * se, 2 * (1 - norm.cdf(abs(est / se))) if se > 0 else float("nan"),
+            expit(cell), expit(cell - Z95 * cell_se), expit(cell + Z95 * cell_se)))
+    sd = np.exp(np.asarray(fit.vcp_mean))
+    return MixedFit(effects, float(sd[0]), float(sd[1]), len(data), data["participant"].nunique(),
+                    data["sentence"].nunique())
