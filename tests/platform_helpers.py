@@ -47,7 +47,9 @@ def clip_bytes(seed: int = 0, seconds: float = 0.4, size: int = 64, audio: bool 
         return path.read_bytes()
 
 
-def manifest_for(n_sentences: int, *, conditions=CONDITIONS, practice: int = 0, prefix: str = "s") -> dict:
+def manifest_for(n_sentences: int, *, conditions=CONDITIONS, practice: int = 0, prefix: str = "s",
+                 catch: int = 0) -> dict:
+    """A manifest of format 1, or of format 2 with ``catch`` catch trials (answer "Synthesised")."""
     sentences = []
     for i in range(practice + n_sentences):
         key = f"{prefix}-{i + 1:03d}"
@@ -56,8 +58,13 @@ def manifest_for(n_sentences: int, *, conditions=CONDITIONS, practice: int = 0, 
         if i < practice:
             entry["practice"] = True
         sentences.append(entry)
-    return {"format": 1, "name": f"test set {prefix}", "conditions": list(conditions), "real_condition": conditions[0],
-            "sentences": sentences}
+    manifest = {"format": 1, "name": f"test set {prefix}", "conditions": list(conditions),
+                "real_condition": conditions[0], "sentences": sentences}
+    if catch:
+        manifest["format"] = 2
+        manifest["catch_trials"] = [{"id": f"catch-{i + 1:02d}", "clip": f"clips/catch-{i + 1:02d}.mp4",
+                                     "answer": "Synthesised"} for i in range(catch)]
+    return manifest
 
 
 def write_bundle(path: Path, manifest, *, files: dict[str, bytes] | None = None, clip: bytes | None = None,
@@ -71,6 +78,8 @@ def write_bundle(path: Path, manifest, *, files: dict[str, bytes] | None = None,
             for s in manifest["sentences"]:
                 for j, member in enumerate(s["clips"].values()):
                     files[member] = clip if clip is not None else clip_bytes(j, seconds, size)
+            for j, c in enumerate(manifest.get("catch_trials", [])):
+                files[c["clip"]] = clip if clip is not None else clip_bytes(7 + j, seconds, size)
         for name, data in files.items():
             z.writestr(name, data)
     return path
@@ -84,16 +93,19 @@ def media_root(settings, tmp_path) -> Path:
 
 @pytest.fixture
 def make_study(media_root, tmp_path):
-    """make_study(slug, n_sentences, practice=0, design="all", familiarisation=5) -> Study, imported and open."""
+    """make_study(slug, n_sentences, practice=0, design="all", familiarisation=5, sound_check=False, catch=0)
+    -> Study, imported and open. The sound check is off unless asked for (its own tests turn it on);
+    ``catch`` catch trials ("catch-01", ...) are added, answer "Synthesised", as a format 2 bundle."""
     from evaluation.study.models import Study
     from evaluation.study.services import study_import_bundle, study_update
 
-    def make(slug="demo", n_sentences=4, *, practice=0, design="all", familiarisation=5, conditions=CONDITIONS):
-        bundle = write_bundle(tmp_path / f"{slug}.zip", manifest_for(n_sentences, practice=practice,
-                                                                      conditions=conditions, prefix=slug))
+    def make(slug="demo", n_sentences=4, *, practice=0, design="all", familiarisation=5, conditions=CONDITIONS,
+             sound_check=False, catch=0):
+        manifest = manifest_for(n_sentences, practice=practice, conditions=conditions, prefix=slug, catch=catch)
+        bundle = write_bundle(tmp_path / f"{slug}.zip", manifest)
         study_import_bundle(slug=slug, zip_path=bundle, open_study=True)
         study = Study.objects.get(slug=slug)
-        return study_update(study, design=design, familiarisation_trials=familiarisation)
+        return study_update(study, design=design, familiarisation_trials=familiarisation, sound_check=sound_check)
 
     return make
 

@@ -31,13 +31,21 @@ class CreateStudyForm(forms.Form):
 class StudySettingsForm(forms.ModelForm):
     completion_redirect_url = forms.URLField(required=False, assume_scheme="https", label="Completion redirect URL",
                                              help_text=Study._meta.get_field("completion_redirect_url").help_text)
+    screen_out_redirect_url = forms.URLField(required=False, assume_scheme="https", label="Screen-out redirect URL",
+                                             help_text=Study._meta.get_field("screen_out_redirect_url").help_text)
 
     class Meta:
         model = Study
-        fields = ["title", "design", "familiarisation_trials", "completion_redirect_url", "consent_text",
-                  "instructions_text"]
+        fields = ["title", "design", "familiarisation_trials", "completion_redirect_url", "catch_failures",
+                  "exclude_straight_lining", "rushing_rt_ms", "rushing_share", "sound_check",
+                  "screen_out_redirect_url", "screen_out_code", "consent_text", "instructions_text"]
         widgets = {"consent_text": forms.Textarea(attrs={"rows": 5}),
                    "instructions_text": forms.Textarea(attrs={"rows": 4})}
+
+
+class PlanningForm(forms.Form):
+    half_width = forms.FloatField(min_value=0.5, max_value=49, initial=5, label="Half-width (points)",
+                                  help_text="The 95% interval half-width you want for each condition, in percentage points.")
 
 
 class UploadForm(forms.Form):
@@ -91,8 +99,12 @@ def study_detail(request: HttpRequest, slug: str) -> HttpResponse:
                 upload_form.add_error("bundle", error)
         else:
             return HttpResponse(f"unknown action {action!r}", status=400, content_type="text/plain")
+    planning_form = PlanningForm(request.GET if "half_width" in request.GET else None)
+    half_width = planning_form.cleaned_data["half_width"] if planning_form.is_valid() else 5.0
     return render(request, "dashboard/study.html", {
         "study": study, "settings_form": settings_form, "upload_form": upload_form,
+        "planning_form": planning_form if planning_form.is_bound else PlanningForm(initial={"half_width": half_width}),
+        "analysis": selectors.study_analysis(study, half_width=half_width / 100),
         "sentence_sets": study.sentence_sets.all(), "summary": selectors.study_summary(study),
         "participants": study.participants.all()[:500], "result_files": RESULT_FILES,
         "audit": AuditEntry.objects.filter(study_slug=study.slug)[:20]})

@@ -2,6 +2,7 @@
 exclusions the study's rules make, live counts."""
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 from django.db.models import Count, Q
@@ -125,3 +126,23 @@ def study_summary(study: Study) -> StudySummary:
         clips.append(ClipCount(key, condition, practice, int(n), int(k)))
     return StudySummary(people["n"], people["done"], people["out"], len(answered), len(kept),
                         {rule: int(reasons[rule].sum()) for rule in (*stats.EXCLUSION_RULES, "excluded")}, clips)
+
+
+@dataclass(frozen=True)
+class StudyAnalysis:
+    mixed: stats.MixedFit | None  # None until there is enough to fit
+    planning: list[stats.Plan]
+
+
+def study_analysis(study: Study, *, half_width: float = 0.05) -> StudyAnalysis:
+    """The dashboard's analysis of the analysed responses: the mixed-effects model and the planning line."""
+    responses = responses_for_analysis(study)
+    conditions = study.conditions()
+    return StudyAnalysis(_mixed_effects(tuple(responses), tuple(conditions), study.real_condition()),
+                         stats.planning(responses, conditions, target=half_width))
+
+
+@functools.lru_cache(maxsize=16)
+def _mixed_effects(responses: tuple, conditions: tuple, real_condition: str | None) -> stats.MixedFit | None:
+    """The fit takes about a second for a few thousand responses: a page reload without new answers reuses it."""
+    return stats.mixed_effects(list(responses), conditions=list(conditions), real_condition=real_condition)

@@ -231,6 +231,14 @@ class Plan:
     target: float  # the chosen half-width
     participants_needed: int  # for ``target`` at the observed rate, m and rho
 
+    def line(self) -> str:
+        """The planning line, in words."""
+        more = max(0, self.participants_needed - self.participants)
+        return (f"{self.condition}: {self.mean:.0%} judged real, ±{100 * self.half_width:.1f} points now "
+                f"({self.n} responses from {self.participants} participants, design effect "
+                f"{self.design_effect:.2f}); ±{100 * self.target:g} points needs {self.participants_needed} "
+                f"participants" + (f" ({more} more)" if more else " (reached)"))
+
 
 def planning(responses: list[Response], conditions: list[str], *, target: float = 0.05) -> list[Plan]:
     """Each condition's current 95% half-width and the participants needed for ``target``.

@@ -4,6 +4,8 @@ from . import dashboard, views
 
 participant_patterns = ([
     path("s/<slug:slug>/", views.study_entry, name="entry"),
+    path("s/<slug:slug>/sound-check/", views.sound_check, name="sound_check"),
+    path("s/<slug:slug>/screened-out/", views.screened_out, name="screened_out"),
     path("s/<slug:slug>/instructions/", views.instructions, name="instructions"),
     path("s/<slug:slug>/trial/", views.trial, name="trial"),
     path("s/<slug:slug>/done/", views.done, name="done"),

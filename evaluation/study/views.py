@@ -1,4 +1,5 @@
-"""Participant pages (consent, instructions, trials, completion) and the clip view with Range support.
+"""Participant pages (consent, sound check, instructions, trials, completion or screen-out) and the clip
+view with Range support.
 
 Views are thin: they read the request, call a service or selector, and render. A participant is
 known by the signed session (one entry per study) or, for recruitment services, by PROLIFIC_PID.
@@ -37,6 +38,17 @@ def _session_participant(request, study: Study) -> Participant | None:
     return Participant.objects.filter(study=study, public_id=public_id).first()
 
 
+def _where(study: Study, participant: Participant) -> str:
+    """The page this participant belongs on now."""
+    if participant.screened_out_at:
+        return "study:screened_out"
+    if participant.completed_at:
+        return "study:done"
+    if selectors.participant_needs_sound_check(study, participant):
+        return "study:sound_check"
+    return "study:trial"
+
+
 def _remember(request, participant: Participant) -> None:
     known = dict(request.session.get("participants", {}))
     known[participant.study.slug] = participant.public_id
@@ -54,7 +66,7 @@ def study_entry(request: HttpRequest, slug: str) -> HttpResponse:
         participant = study.participants.filter(prolific_pid=recruitment["prolific_pid"]).first()
     if participant is not None:
         _remember(request, participant)
-        return redirect("study:done" if participant.completed_at else "study:trial", slug=slug)
+        return redirect(_where(study, participant), slug=slug)
     if not study.is_open:
         return _closed(request, study)
     if request.method == "GET":
@@ -70,9 +82,52 @@ def study_entry(request: HttpRequest, slug: str) -> HttpResponse:
     except services.InvalidInput as exc:
         return _message(request, "Cannot start the study", str(exc), 400)
     _remember(request, participant)
-    if participant.completed_at:
-        return redirect("study:done", slug=slug)
-    return redirect("study:instructions", slug=slug)
+    where = _where(study, participant)
+    return redirect("study:instructions" if where == "study:trial" else where, slug=slug)
+
+
+@never_cache
+@require_http_methods(["GET", "POST"])
+def sound_check(request: HttpRequest, slug: str) -> HttpResponse:
+    """Tones made in the browser; the participant types how many they heard. Two failures screen them out."""
+    study = get_object_or_404(Study, slug=slug)
+    participant = _session_participant(request, study)
+    if participant is None:
+        return redirect("study:entry", slug=slug)
+    if _where(study, participant) != "study:sound_check":
+        return redirect(_where(study, participant), slug=slug)
+    if not study.is_open:
+        return _closed(request, study)
+    error, status = "", 200
+    if request.method == "POST":
+        try:
+            result = services.participant_sound_check(participant=participant, heard=request.POST.get("heard", ""))
+        except services.StudyClosed:
+            return _closed(request, study)
+        except services.InvalidInput as exc:
+            error, status = str(exc), 400
+        else:
+            if result.passed:
+                return redirect("study:instructions", slug=slug)
+            if result.screened_out:
+                return redirect("study:screened_out", slug=slug)
+            error = "That was not the number of tones played. Please check that your sound is on, then listen again."
+    return render(request, "study/sound_check.html", {
+        "study": study, "error": error, "attempt": participant.sound_check_failures + 1,
+        "attempts": services.SOUND_CHECK_ATTEMPTS, "tones": services.sound_check_tones(participant)}, status=status)
+
+
+@never_cache
+@require_GET
+def screened_out(request: HttpRequest, slug: str) -> HttpResponse:
+    study = get_object_or_404(Study, slug=slug)
+    participant = _session_participant(request, study)
+    if participant is None:
+        return redirect("study:entry", slug=slug)
+    if not participant.screened_out_at:
+        return redirect(_where(study, participant), slug=slug)
+    redirect_url = study.screen_out_redirect_url.replace("{code}", study.screen_out_code)
+    return render(request, "study/screened_out.html", {"study": study, "redirect_url": redirect_url})
 
 
 @never_cache
@@ -82,6 +137,8 @@ def instructions(request: HttpRequest, slug: str) -> HttpResponse:
     participant = _session_participant(request, study)
     if participant is None:
         return redirect("study:entry", slug=slug)
+    if _where(study, participant) != "study:trial":
+        return redirect(_where(study, participant), slug=slug)
     answered, total = selectors.participant_progress(participant)
     return render(request, "study/instructions.html", {
         "study": study, "total": total, "answered": answered,
@@ -95,6 +152,8 @@ def trial(request: HttpRequest, slug: str) -> HttpResponse:
     participant = _session_participant(request, study)
     if participant is None:
         return redirect("study:entry", slug=slug)
+    if _where(study, participant) not in ("study:trial", "study:done"):
+        return redirect(_where(study, participant), slug=slug)
     if request.method == "POST":
         return _answer(request, study, participant)
     current = selectors.participant_current_trial(participant)
@@ -138,7 +197,7 @@ def done(request: HttpRequest, slug: str) -> HttpResponse:
     if participant is None:
         return redirect("study:entry", slug=slug)
     if participant.completed_at is None:
-        return redirect("study:trial", slug=slug)
+        return redirect(_where(study, participant), slug=slug)
     redirect_url = study.completion_redirect_url.replace("{code}", participant.completion_code)
     return render(request, "study/done.html", {"study": study, "participant": participant,
                                                "redirect_url": redirect_url})
