@@ -72,6 +72,19 @@ def do_trial(page, number: int, total: int, response: str, before_play=None):
     return real if response == "real" else synth
 
 
+def sound_check(page, heard=None):
+    """Play the browser-made tones, wait until the last has played, and type their number (or ``heard``)."""
+    page.wait_for_selector("text=Sound check")
+    assert page.is_disabled("#id_heard")  # nothing to type before the tones have played
+    page.get_by_role("button", name="Play the tones").click()
+    page.wait_for_function("!document.getElementById('id_heard').disabled", timeout=15000)
+    assert page.input_value("#sound-played") == "1"
+    tones = int(page.get_attribute("#sound-check", "data-tones"))
+    page.fill("#id_heard", str(tones if heard is None else heard(tones)))
+    page.get_by_role("button", name="Continue").click()
+    return tones
+
+
 @pytest.mark.django_db(transaction=True)
 def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live_server, media_root, tmp_path):
     from django.contrib.auth import get_user_model
@@ -106,6 +119,7 @@ def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live
     shot(page, "consent-desktop", tmp_path)
     page.get_by_label("I have read the above and agree to take part.").check()
     page.get_by_role("button", name="Continue").click()
+    sound_check(page)  # on by default
     page.wait_for_selector("text=Instructions")
     shot(page, "instructions-desktop", tmp_path)
     page.get_by_role("link", name="Start").click()
@@ -129,6 +143,7 @@ def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live
     shot(phone, "consent-phone", tmp_path)
     phone.get_by_label("I have read the above and agree to take part.").check()
     phone.get_by_role("button", name="Continue").click()
+    sound_check(phone)
     phone.get_by_role("link", name="Start").click()
     for number in range(1, total + 1):
         do_trial(phone, number, total, "real")
