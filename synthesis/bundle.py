@@ -3,6 +3,14 @@
 The bundle format is the contract with the site (``evaluation``), see DESIGN.md: ``manifest.json`` and
 the MP4 clips it names, nothing else. All conditions, GT included, go through the same AAM renderer and
 encoder, as in the paper, so that only the motion differs between them.
+
+``--catch N`` adds N catch trials (format 2): GT clips no one would take for a recording (the sound
+shifted half a second against the face, by padding and trimming samples so that both streams still
+start and end together; or the face frozen while the sound plays), answer "Synthesised", and for a
+recorded (imported) corpus also the raw recording, answer "Real". Every clip's audio-visual lag is
+estimated from its parameters and sound (:func:`estimate_lag`) and written to ``SET.sync.csv`` beside
+the zip; an ordinary clip beyond the ITU-R BT.1359 detectability thresholds refuses the bundle unless
+``allow_offsets``.
 """
 from __future__ import annotations
 
@@ -21,7 +29,104 @@ from .corpus import Corpus
 from .media import atomic_path
 
 REAL_CONDITION = "GT"
-BUNDLE_FORMAT = 1
+BUNDLE_FORMAT = 1  # 2 when the bundle has catch trials
+CATCH_SHIFT_S = 0.5  # the shifted catch clip's sound comes this much after the face
+# ITU-R BT.1359-1: sound more than 45 ms before or 125 ms after the picture is detectable
+SOUND_EARLY_MS, SOUND_LATE_MS = 45.0, 125.0
+MAX_LAG_S = 0.75  # the lags searched, either way
+ENVELOPE_HOP_S = 0.005  # the sync estimate's time step
+
+
+class BundleRefused(ValueError):
+    """A bundle not written; the message says which clips and why."""
+
+
+# ------------------------------------------------------------------------------------------------ sync
+def inner_lip_opening(aam, params: np.ndarray, landmark_names: list[str]) -> np.ndarray:
+    """The inner-lip opening the parameters imply, px: (frames,) from (frames, n_params), on the AAM's shape
+    of each frame (at the mean pose)."""
+    return landmark_opening(aam.shape(params), landmark_names)
+
+
+def landmark_opening(landmarks: np.ndarray, landmark_names: list[str]) -> np.ndarray:
+    """Mean height of the landmarks named ``inner_lip_lower*`` less that of ``inner_lip_upper*``, px:
+    (frames,) from (frames, points, 2)."""
+    upper = [i for i, n in enumerate(landmark_names) if n.startswith("inner_lip_upper")]
+    lower = [i for i, n in enumerate(landmark_names) if n.startswith("inner_lip_lower")]
+    if not upper or not lower:
+        raise ValueError(f"the corpus's landmark names have no inner_lip_upper* and inner_lip_lower* points "
+                         f"(got {landmark_names[:6]}...): the A/V sync cannot be estimated")
+    return landmarks[:, lower, 1].mean(axis=1) - landmarks[:, upper, 1].mean(axis=1)
+
+
+def estimate_lag(audio: np.ndarray, rate: int, opening: np.ndarray, fps: float) -> tuple[float, float]:
+    """The lag of the sound behind the mouth, by cross-correlating the audio envelope with the lip opening.
+
+    Parameters
+    ----------
+    audio : np.ndarray [shape=(n,)], the clip's sound
+    rate : int, Hz
+    opening : np.ndarray [shape=(frames,)], inner-lip opening per video frame (frame k at k / fps)
+    fps : float, video frames per second
+
+    Returns
+    -------
+    (lag_ms, correlation) : lag_ms > 0 when the sound comes after the mouth (late), < 0 when early; the
+    peak's normalised correlation. (nan, nan) when the mouth does not move or the clip is silent.
+
+    Both signals are put on a 5 ms grid: the envelope is the RMS of the sound over 20 ms windows (in dB,
+    so that loud vowels do not swamp quiet ones), the opening is linearly interpolated; both z-scored.
+    The peak of their correlation over lags of +-0.75 s is refined by a parabola through its neighbours.
+    """
+    from .media import mono
+
+    audio = mono(audio).astype(np.float64)
+    hop, win = int(round(ENVELOPE_HOP_S * rate)), int(round(0.02 * rate))
+    n = (len(audio) - win) // hop + 1
+    if n < 10 or np.ptp(opening) < 1e-6:
+        return float("nan"), float("nan")
+    frames = np.lib.stride_tricks.sliding_window_view(audio, win)[::hop][:n]
+    envelope = 10 * np.log10(np.mean(frames ** 2, axis=1) + 1e-10)
+    t = (np.arange(n) * hop + win / 2) / rate  # s, window centres
+    lips = np.interp(t, np.arange(len(opening)) / fps, opening)
+    if envelope.std() < 1e-6:
+        return float("nan"), float("nan")
+    a, b = (envelope - envelope.mean()) / envelope.std(), (lips - lips.mean()) / lips.std()
+    max_lag = min(int(MAX_LAG_S / ENVELOPE_HOP_S), n // 2)
+    lags = np.arange(-max_lag, max_lag + 1)
+    # corr(audio[t], lips[t - lag]) over the overlap: a sound delayed by D peaks at lag = +D
+    corr = np.array([np.mean(a[k:] * b[: n - k]) if k >= 0 else np.mean(a[: n + k] * b[-k:]) for k in lags])
+    i = int(np.argmax(corr))
+    shift = 0.0
+    if 0 < i < len(corr) - 1:
+        den = corr[i - 1] - 2 * corr[i] + corr[i + 1]
+        shift = 0.5 * (corr[i - 1] - corr[i + 1]) / den if den < 0 else 0.0
+    return float((lags[i] + shift) * ENVELOPE_HOP_S * 1000), float(corr[i])
+
+
+def sync_verdict(lag_ms: float) -> str:
+    """"ok" within the ITU-R BT.1359 thresholds, else "sound early" / "sound late"; "unknown" for nan."""
+    if not np.isfinite(lag_ms):
+        return "unknown"
+    if lag_ms < -SOUND_EARLY_MS:
+        return "sound early"
+    if lag_ms > SOUND_LATE_MS:
+        return "sound late"
+    return "ok"
+
+
+# ----------------------------------------------------------------------------------------------- catch
+def shift_sound(audio: np.ndarray, rate: int, seconds: float) -> np.ndarray:
+    """The sound ``seconds`` later, padded with silence at the start and trimmed at the end: same length."""
+    k = min(len(audio), int(round(seconds * rate)))
+    return np.concatenate([np.zeros((k, *audio.shape[1:]), audio.dtype), audio[: len(audio) - k]])
+
+
+def catch_kinds(corpus: Corpus, n: int) -> list[str]:
+    """The kinds of ``n`` catch clips: "shifted", "frozen", and for a recorded corpus "recording" too."""
+    recorded = not str(corpus.meta.get("build", {}).get("talker", "")).startswith("demo")
+    cycle = ["shifted", "recording", "frozen", "recording"] if recorded else ["shifted", "frozen"]
+    return [cycle[i % len(cycle)] for i in range(n)]
 
 
 def choose_sentences(corpus: Corpus, n: int, seed: int) -> list[str]:
@@ -47,45 +152,102 @@ def _init_worker(aam_path: str) -> None:
 
 
 def _render_job(job: tuple[str, str, str, int]) -> str:
-    """(params .npy, audio .wav, out .mp4, fps) -> out; runs in a worker holding the AAM."""
-    from .media import read_audio
+    """(params .npy or video .mp4, audio .wav, out .mp4, fps) -> out; runs in a worker holding the AAM.
+
+    Parameters are rendered by the AAM; a video (a recording, for a catch clip) is re-encoded as is, so
+    that every clip has the same encoder settings.
+    """
+    from .media import read_audio, read_video_frames, write_mp4
     from .render import render_clip
 
-    params_path, audio_path, out_path, fps = job
+    source, audio_path, out_path, fps = job
     audio, rate = read_audio(audio_path)
-    render_clip(_AAM, np.load(params_path), audio, rate, out_path, fps=fps)
+    if source.endswith(".npy"):
+        render_clip(_AAM, np.load(source), audio, rate, out_path, fps=fps)
+    else:
+        write_mp4(out_path, read_video_frames(source), fps=fps, audio=audio, rate=rate)
     return out_path
 
 
+SYNC_COLUMNS = ["clip", "sentence", "condition", "lag_ms", "correlation", "verdict", "checked"]
+
+
 def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Path, *,
-                sentences: int = 20, seed: int = 0, workers: int | None = None, force: bool = False) -> dict:
-    """Predict, render and zip. Returns the manifest. Nothing is left at ``out`` if anything fails."""
+                sentences: int = 20, seed: int = 0, workers: int | None = None, force: bool = False,
+                catch: int = 0, allow_offsets: bool = False) -> dict:
+    """Predict, check the sync, render and zip. Returns the manifest.
+
+    Writes ``out`` (the zip) and ``SET.sync.csv`` beside it. A refused bundle (:class:`BundleRefused`)
+    leaves only the sync report, which says why; any other failure leaves nothing at ``out``.
+    """
     from tqdm import tqdm
 
+    from .aam import AAM
+    from .media import write_wav
     from .models import load_models_for
 
     out = Path(out)
-    if out.exists() and not force:
-        raise ValueError(f"{out}: already exists (use --force to replace it)")
+    sync_path = sync_report_path(out)
+    for path in (out, sync_path):
+        if path.exists() and not force:
+            raise ValueError(f"{path}: already exists (use --force to replace it)")
+    if catch < 0:
+        raise ValueError(f"--catch={catch} must be 0 or more")
     models = load_models_for(corpus.aam_path, named_models, taken=(REAL_CONDITION,))
     conditions = [REAL_CONDITION, *models]
     utts = choose_sentences(corpus, sentences, seed)
     ids = {u: f"test-{i:03d}" for i, u in enumerate(utts, 1)}
+    aam, names = AAM.load(corpus.aam_path), list(corpus.meta["landmark_names"])
 
     with tempfile.TemporaryDirectory(prefix=".bundle-", dir=out.parent if out.parent.exists() else None) as tmp:
         tmp = Path(tmp)
         (tmp / "clips").mkdir()
-        jobs = []
+        jobs, report = [], []
+
+        def add(source, audio, rate, audio_path, clip, sentence, condition, opening, checked=True):
+            if isinstance(source, np.ndarray):
+                np.save(tmp / f"{Path(clip).stem}.npy", np.asarray(source, dtype=np.float32))
+                source = tmp / f"{Path(clip).stem}.npy"
+            jobs.append((str(source), str(audio_path), str(tmp / clip), corpus.fps))
+            lag, r = estimate_lag(audio, rate, opening, corpus.fps)
+            report.append({"clip": clip, "sentence": sentence, "condition": condition, "lag_ms": lag, "correlation": r,
+                           "verdict": sync_verdict(lag), "checked": "yes" if checked else "exempt (catch)"})
+
         for utt in tqdm(utts, desc="predict", unit="sentence"):
             audio, rate = corpus.audio(utt)
             params = {REAL_CONDITION: corpus.visual(utt)}
             for name, model in models.items():
                 params[name] = model.predict(audio, rate)
             for name, p in params.items():
-                p_path = tmp / f"{ids[utt]}-{name}.npy"
-                np.save(p_path, np.asarray(p, dtype=np.float32))
-                jobs.append((str(p_path), str(corpus.path(utt, "audio.wav")),
-                             str(tmp / "clips" / f"{ids[utt]}-{name}.mp4"), corpus.fps))
+                add(p, audio, rate, corpus.path(utt, "audio.wav"), f"clips/{ids[utt]}-{name}.mp4", ids[utt], name,
+                    inner_lip_opening(aam, p, names))
+        catch_trials = []
+        for i, kind in enumerate(catch_kinds(corpus, catch)):
+            utt, key = utts[i % len(utts)], f"catch-{i + 1:02d}"
+            audio, rate = corpus.audio(utt)
+            gt, clip, audio_path = corpus.visual(utt), f"clips/{key}.mp4", corpus.path(utt, "audio.wav")
+            if kind == "shifted":  # the face of the recording, its sound half a second late
+                audio = shift_sound(audio, rate, CATCH_SHIFT_S)
+                audio_path = tmp / f"{key}.wav"
+                write_wav(audio_path, audio, rate)
+                source, opening = gt, inner_lip_opening(aam, gt, names)
+            elif kind == "frozen":  # the first frame held while the sound plays
+                source = np.repeat(gt[:1], len(gt), axis=0)
+                opening = inner_lip_opening(aam, source, names)
+            else:  # the raw recording
+                source, opening = corpus.path(utt, "video.mp4"), landmark_opening(corpus.landmarks(utt), names)
+            add(source, audio, rate, audio_path, clip, key, f"catch ({kind})", opening, checked=False)
+            catch_trials.append({"id": key, "clip": clip, "answer": "Real" if kind == "recording" else "Synthesised"})
+
+        flagged = [r for r in report if r["checked"] == "yes" and r["verdict"] in ("sound early", "sound late")]
+        write_sync_report(sync_path, report)
+        if flagged and not allow_offsets:
+            listed = ", ".join(f"{r['clip']} ({r['lag_ms']:+.0f} ms, {r['verdict']})" for r in flagged[:8])
+            raise BundleRefused(
+                f"{out}: not written: {len(flagged)} clip(s) beyond the ITU-R BT.1359 thresholds (sound more than "
+                f"{SOUND_EARLY_MS:.0f} ms early or {SOUND_LATE_MS:.0f} ms late): {listed}; the estimates are in "
+                f"{sync_path}; --allow-offsets writes the bundle anyway")
+
         workers = workers or min(len(jobs), os.cpu_count() or 1)
         # spawn, not fork: the parent has run torch and OpenCV threads, and a forked child can deadlock
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
@@ -93,29 +255,51 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
             for _ in tqdm(pool.map(_render_job, jobs), total=len(jobs), desc="render", unit="clip"):
                 pass
         manifest = {
-            "format": BUNDLE_FORMAT,
+            "format": 2 if catch_trials else BUNDLE_FORMAT,
             "name": f"{corpus.name}, test sentences",
             "conditions": conditions,
             "real_condition": REAL_CONDITION,
             "sentences": [{"id": ids[u], "text": corpus.text(u),
                            "clips": {c: f"clips/{ids[u]}-{c}.mp4" for c in conditions}} for u in utts],
         }
+        if catch_trials:
+            manifest["catch_trials"] = catch_trials
         out.parent.mkdir(parents=True, exist_ok=True)
         with atomic_path(out) as part:
             with zipfile.ZipFile(part, "w") as z:
                 z.writestr("manifest.json", json.dumps(manifest, indent=2))
-                for s in manifest["sentences"]:
-                    for path in s["clips"].values():
-                        z.write(tmp / path, path, compress_type=zipfile.ZIP_STORED)  # MP4 does not deflate
+                for r in report:
+                    z.write(tmp / r["clip"], r["clip"], compress_type=zipfile.ZIP_STORED)  # MP4 does not deflate
     return manifest
+
+
+def sync_report_path(out: Path) -> Path:
+    """``SET.sync.csv`` beside ``SET.zip``."""
+    return out.with_name(out.name.removesuffix(".zip") + ".sync.csv")
+
+
+def write_sync_report(path: Path, report: list[dict]) -> None:
+    import csv
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, SYNC_COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        for r in report:
+            writer.writerow({**r, "lag_ms": f"{r['lag_ms']:.1f}" if np.isfinite(r["lag_ms"]) else "",
+                             "correlation": f"{r['correlation']:.3f}" if np.isfinite(r["correlation"]) else ""})
 
 
 def cmd_bundle(args) -> int:
     from .models import parse_named_models
 
-    manifest = make_bundle(Corpus(args.corpus), parse_named_models(args.model), Path(args.out),
-                           sentences=args.sentences, seed=args.seed, workers=args.workers, force=args.force)
+    out = Path(args.out)
+    manifest = make_bundle(Corpus(args.corpus), parse_named_models(args.model), out, sentences=args.sentences,
+                           seed=args.seed, workers=args.workers, force=args.force, catch=args.catch,
+                           allow_offsets=args.allow_offsets)
     n = len(manifest["sentences"])
+    catch = len(manifest.get("catch_trials", []))
     print(f"{args.out}: {n} sentences x {len(manifest['conditions'])} conditions "
-          f"({', '.join(manifest['conditions'])}) = {n * len(manifest['conditions'])} clips")
+          f"({', '.join(manifest['conditions'])}) = {n * len(manifest['conditions'])} clips"
+          + (f", {catch} catch trials" if catch else "") + f"; A/V sync estimates in {sync_report_path(out)}")
     return 0

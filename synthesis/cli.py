@@ -162,7 +162,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=None, metavar="W")
     p.add_argument("--out", required=True, metavar="SET.zip")
-    p.add_argument("--force", action="store_true", help="replace an existing SET.zip")
+    p.add_argument("--force", action="store_true", help="replace an existing SET.zip and SET.sync.csv")
+    p.add_argument("--catch", type=int, default=0, metavar="N",
+                   help="add N catch trials (bundle format 2): clips whose answer is known, for excluding inattention")
+    p.add_argument("--allow-offsets", action="store_true",
+                   help="write the bundle even if a clip's sound is beyond the ITU-R BT.1359 sync thresholds")
 
     p = _cmd(sub, "demo", "synthesis.demo:cmd_demo",
              "the whole pipeline on the demo talker, then serve the study (what `make demo` runs)")

@@ -120,3 +120,40 @@ def answer_all(participant, choose=lambda trial: ("real", "synthesised")[trial.i
         answer = trial_answer(participant=participant, index=trial.index, response=choose(trial),
                               reaction_time_ms=rt, played_to_end=True)
     return answer
+
+
+@functools.lru_cache(maxsize=None)
+def late_sound_clip_bytes(delay_s: float = 0.3, seconds: float = 1.0, size: int = 64) -> bytes:
+    """A playable MP4 whose sound starts ``delay_s`` after its picture (both end together): the audio
+    stream's first timestamp is ``delay_s``, as a badly muxed clip has it. PyAV here, as write_mp4 cannot
+    make such a file on purpose."""
+    import av
+    from fractions import Fraction
+
+    fps, rate = 25, 16000
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "late.mp4"
+        with av.open(str(path), "w", format="mp4") as out:
+            vs = out.add_stream("libx264", rate=fps)
+            vs.width = vs.height = size
+            vs.pix_fmt = "yuv420p"
+            as_ = out.add_stream("aac", rate=rate)
+            as_.layout = "mono"
+            for k, frame in enumerate(face_frames(int(seconds * fps), size, seed=3)):
+                vf = av.VideoFrame.from_ndarray(frame, format="rgb24")
+                vf.pts = k
+                vf.time_base = Fraction(1, fps)
+                for packet in vs.encode(vf):
+                    out.mux(packet)
+            for packet in vs.encode():
+                out.mux(packet)
+            start, n = int(delay_s * rate), int((seconds - delay_s) * rate)
+            tone = (0.2 * np.sin(2 * np.pi * 220 * np.arange(n) / rate)).astype(np.float32)
+            for i in range(0, n, 1024):
+                af = av.AudioFrame.from_ndarray(tone[None, i:i + 1024].copy(), format="flt", layout="mono")
+                af.sample_rate, af.pts, af.time_base = rate, start + i, Fraction(1, rate)
+                for packet in as_.encode(af):
+                    out.mux(packet)
+            for packet in as_.encode():
+                out.mux(packet)
+        return path.read_bytes()

@@ -12,7 +12,8 @@ import pytest
 from evaluation.study import bundles, services
 from evaluation.study.bundles import BundleError
 from evaluation.study.models import Clip, Participant, Sentence, SentenceSet, Study, Trial
-from platform_helpers import clip_bytes, make_study, manifest_for, media_root, write_bundle  # noqa: F401
+from platform_helpers import (clip_bytes, face_frames, late_sound_clip_bytes, make_study, manifest_for,  # noqa: F401
+                              media_root, write_bundle)
 
 pytestmark = pytest.mark.django_db
 
@@ -147,6 +148,52 @@ def case_only_practice(tmp):
     for s in m["sentences"]:
         s["practice"] = True
     return write_bundle(tmp / "b.zip", m), "every sentence is marked practice"
+
+
+def case_sound_starts_late(tmp):
+    m = good()
+    return write_bundle(tmp / "b.zip", m, files=all_files(m, **{"clips/s-002-SW-DNN.mp4": late_sound_clip_bytes(0.3)})), \
+        r"clip 'clips/s-002-SW-DNN.mp4': its sound starts 236 ms after its picture; sound and picture must start " \
+        r"together \(within a frame, 40 ms\)"
+
+
+def case_sound_shorter_than_picture(tmp):
+    import numpy as np
+
+    from synthesis.media import write_mp4
+
+    m = good()
+    write_mp4(tmp / "short.mp4", face_frames(25, 64, seed=1), fps=25, audio=np.zeros(8000, np.float32), rate=16000)
+    return write_bundle(tmp / "b.zip", m, files=all_files(m, **{"clips/s-001-GT.mp4": (tmp / "short.mp4").read_bytes()})), \
+        r"clip 'clips/s-001-GT.mp4': its sound lasts 0.500 s and its picture 1.000 s; they must last equally"
+
+
+def case_catch_trials_in_format_1(tmp):
+    m = manifest_for(2, catch=1) | {"format": 1}
+    return write_bundle(tmp / "b.zip", m), r"unknown keys \['catch_trials'\] for format 1"
+
+
+def case_catch_answer_unknown(tmp):
+    m = manifest_for(2, catch=1)
+    m["catch_trials"][0]["answer"] = "Fake"
+    return write_bundle(tmp / "b.zip", m), r"catch trial 'catch-01' answer must be one of \['Real', 'Synthesised'\]"
+
+
+def case_catch_id_clashes_with_a_sentence(tmp):
+    m = manifest_for(2, catch=1)
+    m["catch_trials"][0]["id"] = "s-001"
+    return write_bundle(tmp / "b.zip", m), "catch trial 's-001': the id is already used"
+
+
+def case_catch_clip_not_in_bundle(tmp):
+    m = manifest_for(2, catch=1)
+    files = all_files(m)
+    return write_bundle(tmp / "b.zip", m, files=files), r"names clips missing from the bundle: \['clips/catch-01.mp4'\]"
+
+
+def case_condition_named_catch(tmp):
+    m = manifest_for(2, conditions=["GT", "catch"])
+    return write_bundle(tmp / "b.zip", m), "use 'catch', the name kept for catch trials"
 
 
 CASES = [v for k, v in sorted(globals().items()) if k.startswith("case_")]

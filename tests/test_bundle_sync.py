@@ -1,0 +1,42 @@
+"""The A/V sync estimate of study bundles: lags known in advance are found; the thresholds are ITU-R
+BT.1359's; a shifted sound keeps its length."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from synthesis.bundle import estimate_lag, shift_sound, sync_verdict
+
+
+def talking(lag_s: float, *, seconds=3.0, fps=30, rate=16000, seed=0):
+    """Lip opening per frame, and a sound whose loudness follows the opening ``lag_s`` later."""
+    rng = np.random.default_rng(seed)
+    t_frames = np.arange(int(seconds * fps)) / fps
+    knots = np.arange(0, seconds + 0.2, 0.12)  # syllable-rate openings
+    opening = np.clip(np.interp(t_frames, knots, rng.uniform(-0.3, 1, len(knots))), 0, None) * 20  # px
+    t = np.arange(int(seconds * rate)) / rate
+    loudness = np.interp(t - lag_s, t_frames, opening, left=0, right=0) + 0.05
+    return (0.05 * loudness * rng.standard_normal(len(t))).astype(np.float32), rate, opening, fps
+
+
+@pytest.mark.parametrize("lag_ms", [-100, -30, 0, 60, 200, 500])
+def test_it_finds_a_known_lag(lag_ms):
+    audio, rate, opening, fps = talking(lag_ms / 1000)
+    found, r = estimate_lag(audio, rate, opening, fps)
+    assert found == pytest.approx(lag_ms, abs=10) and r > 0.5
+
+
+def test_a_still_face_or_silence_has_no_estimate():
+    audio, rate, opening, fps = talking(0)
+    assert np.isnan(estimate_lag(audio, rate, np.full_like(opening, 3.0), fps)[0])
+    assert np.isnan(estimate_lag(np.zeros_like(audio), rate, opening, fps)[0])
+
+
+def test_the_thresholds_are_45_ms_early_and_125_ms_late():
+    assert [sync_verdict(x) for x in (-46, -45, 0, 125, 126, float("nan"))] == \
+        ["sound early", "ok", "ok", "ok", "sound late", "unknown"]
+
+
+def test_a_shifted_sound_starts_late_and_ends_with_the_picture():
+    audio = np.arange(1, 11, dtype=np.float32)
+    assert shift_sound(audio, 10, 0.3).tolist() == [0, 0, 0, 1, 2, 3, 4, 5, 6, 7]
