@@ -304,52 +304,99 @@ class MixedFit:
 
 
 def mixed_effects(responses: list[Response], *, conditions: list[str], real_condition: str) -> MixedFit | None:
-    """Logistic regression of "judged real" on condition with crossed random intercepts.
+    """Logistic regression of "judged real" on condition with crossed random intercepts, by Laplace.
 
     ``logit P(real) = b0 + b_c + u_participant + v_sentence``, treatment-coded against the real
-    condition, u ~ N(0, s_p^2), v ~ N(0, s_s^2): statsmodels' ``BinomialBayesMixedGLM`` fitted at its
-    posterior mode (``fit_map``, weak priors: fixed effects N(0, 2^2), log-SDs N(0, 1)) with the Laplace
-    covariance. Mean-field variational Bayes (``fit_vb``) was measured to understate the fixed effects'
-    uncertainty (its 95% intervals covered the truth in 20-70% of simulated studies; the Laplace ones in
-    90-94%, ``python -m evaluation.study.simulate``). None when there is too little to fit (fewer than
-    two participants, sentences or conditions seen).
-    """
-    import warnings
+    condition, u ~ N(0, s_p^2), v ~ N(0, s_s^2). Fitted as lme4's ``glmer`` does by default (the Laplace
+    approximation, nAGQ = 1): for given SDs the conditional modes of the fixed and (spherical) random
+    effects by Newton's method (penalised IRLS), the SDs by maximising the Laplace approximation of the
+    marginal likelihood, the fixed effects' covariance from the Hessian at the optimum. Wald 95% intervals.
 
+    Why not statsmodels' ``BinomialBayesMixedGLM``: measured on the simulated studies of
+    ``tests/test_study_mixed_effects.py``, its variational fit (``fit_vb``) understates the fixed effects'
+    SDs (intervals covering the truth in 20-70% of studies), and its posterior mode (``fit_map``) is that
+    of the joint density of effects and SDs, which is unbounded as an SD goes to 0: it collapsed to a
+    participant SD of 4e-11 (truth 0.8) and covered the real condition's log-odds in 41 of 50 studies.
+
+    None when there is too little to fit (fewer than two participants, sentences or conditions seen).
+    """
     import numpy as np
     import pandas as pd
-    from statsmodels.genmod.bayes_mixed_glm import BinomialBayesMixedGLM
+    from scipy.optimize import minimize
+    from threadpoolctl import threadpool_limits
 
     data = pd.DataFrame(responses, columns=["participant", "sentence", "condition", "real"])
     seen = [c for c in conditions if c in set(data["condition"])]
     if real_condition not in seen or len(seen) < 2 or data["participant"].nunique() < 2 \
             or data["sentence"].nunique() < 2:
         return None
-    data["condition"] = pd.Categorical(data["condition"], categories=[real_condition] +
-                                       [c for c in seen if c != real_condition])
-    model = BinomialBayesMixedGLM.from_formula(
-        "real ~ condition", {"participant": "0 + C(participant)", "sentence": "0 + C(sentence)"}, data,
-        vcp_p=1.0, fe_p=2.0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the optimiser's convergence chatter; the result is checked below
-        fit = model.fit_map()
-    columns = list(data["condition"].cat.categories)  # the model's fixed effects, in this order
-    k = len(columns)
-    mean, cov = np.asarray(fit.fe_mean), np.asarray(fit.cov_params())[:k, :k]
+    columns = [real_condition] + [c for c in seen if c != real_condition]  # the fixed effects, in this order
+    x = np.column_stack([np.ones(len(data))] + [(data["condition"] == c).to_numpy(float) for c in columns[1:]])
+    z = pd.get_dummies(data[["participant", "sentence"]].astype(str), dtype=float)
+    which = np.array([name.startswith("participant_") for name in z.columns])  # column -> participant or sentence
+    z, y = z.to_numpy(), data["real"].to_numpy(float)
+    k, q = x.shape[1], z.shape[1]
+
+    def conditional_mode(sds, start):
+        """(coefficients [beta, u], Hessian, log-likelihood) at the mode for random-effect SDs ``sds``."""
+        a = np.hstack([x, z * np.where(which, sds[0], sds[1])])  # eta = X beta + Z Lambda u, u ~ N(0, I)
+        penalty = np.r_[np.zeros(k), np.ones(q)]
+
+        def objective(c):  # penalised log-likelihood, and its parts
+            eta = a @ c
+            loglik = float(np.sum(y * eta - np.logaddexp(0, eta)))
+            return loglik - 0.5 * float(c[k:] @ c[k:]), loglik, eta
+
+        c = start.copy()
+        value, loglik, eta = objective(c)
+        for _ in range(100):
+            mu = 0.5 * (1 + np.tanh(eta / 2))  # expit without overflow
+            hessian = (a * (mu * (1 - mu))[:, None]).T @ a + np.diag(penalty)
+            step = np.linalg.solve(hessian, a.T @ (y - mu) - penalty * c)
+            for _ in range(30):  # step halving keeps Newton from overshooting
+                trial = objective(c + step)
+                if trial[0] >= value - 1e-10:
+                    break
+                step /= 2
+            c = c + step
+            converged = trial[0] - value < 1e-10
+            value, loglik, eta = trial
+            if converged:
+                break
+        mu = 0.5 * (1 + np.tanh(eta / 2))
+        hessian = (a * (mu * (1 - mu))[:, None]).T @ a + np.diag(penalty)
+        return c, hessian, loglik
+
+    state = {"c": np.zeros(k + q)}
+
+    def deviance(sds):  # -2 x the Laplace approximation of the marginal log-likelihood
+        c, hessian, loglik = conditional_mode(np.abs(sds), state["c"])
+        state["c"] = c
+        _, logdet = np.linalg.slogdet(hessian[k:, k:])  # = log|I + Lambda Z'WZ Lambda|
+        return -2 * loglik + c[k:] @ c[k:] + logdet
+
+    with threadpool_limits(1):  # small matrices: BLAS threads only contend (0.8 s one thread, 30 s two, loaded)
+        best = minimize(deviance, x0=np.array([0.5, 0.5]), method="L-BFGS-B", bounds=[(0, 10), (0, 10)])
+        sds = np.abs(best.x)
+        c, hessian, _ = conditional_mode(sds, state["c"])
+    cov = np.linalg.inv(hessian)[:k, :k]
+    mean = c[:k]
     if not np.isfinite(cov).all():
         return None
     norm = NormalDist()
+
+    def expit(v: float) -> float:
+        return 1 / (1 + math.exp(-v))
+
     effects = []
     for j, condition in enumerate(columns):
         est, se = float(mean[j]), float(math.sqrt(cov[j, j]))
         # the condition's own log-odds: b0, or b0 + b_c with its covariance
         cell, cell_se = (est, se) if j == 0 else (float(mean[0] + mean[j]),
                                                   float(math.sqrt(cov[0, 0] + cov[j, j] + 2 * cov[0, j])))
-        expit = lambda x: 1 / (1 + math.exp(-x))  # noqa: E731
         effects.append(MixedEffect(
             condition if j == 0 else f"{condition} - {real_condition}", condition, est, se,
             est - Z95 * se, est + Z95 * se, 2 * (1 - norm.cdf(abs(est / se))) if se > 0 else float("nan"),
             expit(cell), expit(cell - Z95 * cell_se), expit(cell + Z95 * cell_se)))
-    sd = np.exp(np.asarray(fit.vcp_mean))
-    return MixedFit(effects, float(sd[0]), float(sd[1]), len(data), data["participant"].nunique(),
+    return MixedFit(effects, float(sds[0]), float(sds[1]), len(data), data["participant"].nunique(),
                     data["sentence"].nunique())
