@@ -8,7 +8,7 @@ import pytest
 from django.contrib.auth import get_user_model
 from django.core.management import call_command
 
-from evaluation.study import services
+from evaluation.study import selectors, services
 from evaluation.study.models import AuditEntry, Participant, Study, Trial
 from platform_helpers import answer_all, make_study, manifest_for, media_root, write_bundle  # noqa: F401
 
@@ -41,12 +41,15 @@ def test_an_experimenter_creates_uploads_configures_and_opens_a_study(staff, tmp
     reply = staff.post("/dashboard/pilot/", {
         "action": "settings", "title": "Pilot", "design": "balanced", "familiarisation_trials": 2,
         "completion_redirect_url": "https://app.prolific.com/submissions/complete?cc={code}",
-        "consent_text": "Agree?", "instructions_text": "Watch."})
+        "consent_text": "Agree?", "instructions_text": "Watch.", "catch_failures": 1, "exclude_straight_lining": "",
+        "rushing_rt_ms": 200, "rushing_share": 0.1, "sound_check": "on", "screen_out_code": "OUT1"})
     assert reply.status_code == 302
     staff.post("/dashboard/pilot/", {"action": "open"})
     study = Study.objects.get(slug="pilot")
     assert study.is_open and study.design == "balanced" and study.familiarisation_trials == 2
     assert study.sentences.count() == 3
+    assert (study.catch_failures, study.exclude_straight_lining, study.rushing_rt_ms, study.rushing_share,
+            study.sound_check, study.screen_out_code) == (1, False, 200, 0.1, True, "OUT1")
     page = staff.get("/dashboard/pilot/").content.decode()
     assert "s-003" in page and "/s/pilot/" in page
 
@@ -95,3 +98,26 @@ def test_the_admin_covers_every_model(client, monkeypatch):
     for model in ("study", "sentenceset", "sentence", "clip", "participant", "trial", "auditentry"):
         assert client.get(f"/admin/study/{model}/").status_code == 200, model
     assert client.get("/admin/auth/user/").status_code == 403
+
+
+def test_the_dashboard_counts_exclusions_by_reason_and_shows_the_analysis_and_planning_line(staff, make_study):
+    import random
+
+    study = make_study("plan", 4, familiarisation=0, catch=1)
+    rng = random.Random(3)
+    realism = {"GT": 0.8, "SW-DNN": 0.5, "HMMI": 0.2}
+    for _ in range(6):
+        answer_all(services.participant_start(study=study),
+                   lambda t: "synthesised" if t.clip.condition == "catch"
+                   else "real" if rng.random() < realism[t.clip.condition] else "synthesised")
+    answer_all(services.participant_start(study=study), lambda t: "real")  # catch failure and straight-lining
+    answer_all(services.participant_start(study=study), rt=20)  # rushing
+    live = staff.get("/dashboard/plan/live/").content.decode()
+    assert "Excluded: <strong>2</strong> participants" in live
+    assert "catch failures <strong>1</strong>, straight-lining <strong>1</strong>, rushing <strong>1</strong>" in live
+    page = staff.get("/dashboard/plan/?half_width=4").content.decode()
+    assert "Mixed-effects logistic regression" in page and "SW-DNN - GT" in page and "from 6 participants" in page
+    plans = {p.condition: p for p in selectors.study_analysis(study, half_width=0.04).planning}
+    assert plans["GT"].line() in page.replace("&#x27;", "'") and "±4 points needs" in plans["GT"].line()
+    assert plans["GT"].n == 6 * 4 and plans["GT"].participants == 6  # the excluded two left out
+    assert 'value="4.0"' in page or 'value="4"' in page

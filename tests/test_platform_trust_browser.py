@@ -101,3 +101,44 @@ def test_the_sound_check_passes_and_two_failures_end_the_session(browser, live_s
     assert p.screened_out_at and p.sound_check_failures == 2 and p.trials.count() == 0 and first >= 3
     deaf.goto(f"{live_server.url}/s/trust/trial/")  # no way back in
     assert deaf.url.endswith("/s/trust/screened-out/")
+
+
+@pytest.mark.django_db(transaction=True)
+def test_the_dashboard_shows_the_mixed_effects_model_and_the_planning_line(browser, live_server, media_root, tmp_path):
+    import os
+    import random
+    import shutil
+    from pathlib import Path
+
+    from django.contrib.auth import get_user_model
+
+    from evaluation.study import services
+    from evaluation.study.models import Study
+    from platform_helpers import answer_all
+
+    manifest = manifest_for(8, catch=1, prefix="plan")
+    services.study_import_bundle(slug="plan", zip_path=write_bundle(tmp_path / "p.zip", manifest), open_study=True)
+    study = services.study_update(Study.objects.get(), title="Planning demo", familiarisation_trials=3)
+    rng = random.Random(11)
+    realism = {"GT": 0.75, "SW-DNN": 0.55, "HMMI": 0.3}
+    for n in range(18):
+        bias = rng.gauss(0, 0.12)  # some participants say "real" more often: answers cluster by participant
+        answer_all(services.participant_start(study=study),
+                   lambda t: "synthesised" if t.clip.condition == "catch"
+                   else "real" if rng.random() < realism[t.clip.condition] + bias else "synthesised")
+    answer_all(services.participant_start(study=study), lambda t: "real")  # excluded: catch and straight-lining
+    get_user_model().objects.create_user("ada", password="lovelace-1843", is_staff=True)
+    page = browser.new_context(viewport={"width": 1180, "height": 900}).new_page()
+    page.goto(f"{live_server.url}/dashboard/plan/?half_width=5")
+    page.fill("#id_username", "ada")
+    page.fill("#id_password", "lovelace-1843")
+    page.click("input[type=submit]")
+    page.wait_for_selector("#planning li")
+    lines = page.locator("#planning li").all_inner_texts()
+    assert [line.split(":")[0] for line in lines] == ["GT", "SW-DNN", "HMMI"]
+    assert all("±5 points needs" in line and "from 18 participants" in line for line in lines)
+    assert "Excluded: 1 participants" in page.inner_text("#exclusions")
+    path = tmp_path / "platform-dashboard-analysis.png"
+    page.locator("#analysis").screenshot(path=str(path))
+    if os.environ.get("PLATFORM_SCREENSHOTS_DIR"):
+        shutil.copy(path, Path(os.environ["PLATFORM_SCREENSHOTS_DIR"]) / path.name)
