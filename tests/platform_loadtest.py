@@ -130,7 +130,7 @@ def run_once(database: str, participants: int, sentences: int, workers: int, thr
             env["DATABASE_URL"] = stack.enter_context(temporary_postgres(port=free_port()))
         bundle = write_bundle(tmp / "bundle.zip", manifest_for(sentences, prefix="load"))
         manage(env, "migrate", "-v", "0")
-        manage(env, "import_sentence_set", str(bundle), "--study", "load", "--open")
+        manage(env, "import_sentence_set", str(bundle), "--study", "load", "--open", "--no-sound-check")  # trials only
         port = free_port()
         server = subprocess.Popen([sys.executable, "manage.py", "serve", "--bind", f"127.0.0.1:{port}",
                                    "--workers", str(workers), "--threads", str(threads)],

@@ -19,8 +19,8 @@ class SentenceSetAdmin(admin.ModelAdmin):
 
 @admin.register(Sentence)
 class SentenceAdmin(admin.ModelAdmin):
-    list_display = ["key", "study", "practice", "position", "text"]
-    list_filter = ["study", "practice"]
+    list_display = ["key", "study", "practice", "catch_answer", "position", "text"]
+    list_filter = ["study", "practice", "catch_answer"]
     search_fields = ["key", "text"]
 
 
@@ -40,7 +40,8 @@ class TrialInline(admin.TabularInline):
 
 @admin.register(Participant)
 class ParticipantAdmin(admin.ModelAdmin):
-    list_display = ["public_id", "study", "prolific_pid", "latin_square_row", "started_at", "completed_at"]
+    list_display = ["public_id", "study", "prolific_pid", "latin_square_row", "started_at", "completed_at",
+                    "screened_out_at"]
     list_filter = ["study"]
     search_fields = ["public_id", "prolific_pid"]
     readonly_fields = ["public_id", "seed"]
