@@ -39,6 +39,7 @@ def gt_only(monkeypatch):
     monkeypatch.setattr(synthesis.models, "load_models_for", load)
 
 
+@pytest.mark.django_db
 def test_catch_clips_and_the_sync_report(tiny_features, tmp_path, gt_only, settings):
     from synthesis.bundle import make_bundle
     from synthesis.corpus import Corpus
@@ -85,7 +86,9 @@ def test_a_clip_whose_face_lags_its_sound_refuses_the_bundle(tiny_features, tmp_
     with pytest.raises(BundleRefused, match=r"not written: 1 clip\(s\) beyond the ITU-R BT.1359 thresholds .*"
                                             r"clips/test-001-LATE.mp4 \(-3\d\d ms, sound early\)"):
         make_bundle(corpus, [("LATE", LateFace(corpus))], tmp_path / "late.zip", sentences=1)
-    assert not (tmp_path / "late.zip").exists() and (tmp_path / "late.sync.csv").exists()
+    assert not (tmp_path / "late.zip").exists()
+    (late,) = [r for r in csv.DictReader(open(tmp_path / "late.sync.csv")) if r["condition"] == "LATE"]
+    assert float(late["lag_ms"]) == pytest.approx(-300, abs=50)
     make_bundle(corpus, [("LATE", LateFace(corpus))], tmp_path / "late.zip", sentences=1, allow_offsets=True,
                 force=True, workers=1)
     assert (tmp_path / "late.zip").exists()
