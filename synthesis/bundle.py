@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .corpus import Corpus
-from .media import atomic_path
+from synthesis.corpus import Corpus
+from synthesis.media import atomic_path
 
 REAL_CONDITION = "GT"
 BUNDLE_FORMAT = 1
@@ -40,7 +40,7 @@ _AAM = None
 
 def _init_worker(aam_path: str) -> None:
     global _AAM
-    from .aam import AAM
+    from synthesis.features.aam import AAM
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _AAM = AAM.load(aam_path)
@@ -48,8 +48,8 @@ def _init_worker(aam_path: str) -> None:
 
 def _render_job(job: tuple[str, str, str, int]) -> str:
     """(params .npy, audio .wav, out .mp4, fps) -> out; runs in a worker holding the AAM."""
-    from .media import read_audio
-    from .render import render_clip
+    from synthesis.media import read_audio
+    from synthesis.render import render_clip
 
     params_path, audio_path, out_path, fps = job
     audio, rate = read_audio(audio_path)
@@ -62,7 +62,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
     """Predict, render and zip. Returns the manifest. Nothing is left at ``out`` if anything fails."""
     from tqdm import tqdm
 
-    from .models import load_models_for
+    from synthesis.models import load_models_for
 
     out = Path(out)
     if out.exists() and not force:
@@ -111,7 +111,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
 
 
 def cmd_bundle(args) -> int:
-    from .models import parse_named_models
+    from synthesis.models import parse_named_models
 
     manifest = make_bundle(Corpus(args.corpus), parse_named_models(args.model), Path(args.out),
                            sentences=args.sentences, seed=args.seed, workers=args.workers, force=args.force)

@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     # ---- corpus ------------------------------------------------------------------------------------
     corpus = sub.add_parser("corpus", help="build the demo talker's corpus, or check a corpus folder")
     csub = corpus.add_subparsers(dest="corpus_command", required=True, metavar="ACTION")
-    p = _cmd(csub, "build", "synthesis.demo_talker:cmd_build",
+    p = _cmd(csub, "build", "synthesis.corpus.demo_talker.build:cmd_build",
              "synthesise a talking-face corpus with the demo talker (VocalTractLab + a rendered lower face)")
     p.add_argument("out", metavar="OUT", help="corpus folder to write (created; resumed if it holds a build of the same parameters)")
     src = p.add_mutually_exclusive_group()
@@ -48,17 +48,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, metavar="W", help="parallel processes (default: CPU count)")
     p.add_argument("--force", action="store_true", help="rebuild an OUT that holds a corpus built with other parameters")
 
-    p = _cmd(csub, "check", "synthesis.corpus_check:cmd_check",
+    p = _cmd(csub, "check", "synthesis.corpus.check:cmd_check",
              "list every problem of a corpus folder (file and reason); exit non-zero if there is one")
     p.add_argument("corpus", metavar="DIR")
-    p = _cmd(csub, "stats", "synthesis.corpus_stats:cmd_stats",
+    p = _cmd(csub, "stats", "synthesis.corpus.stats:cmd_stats",
              "hours of audio, size on disk, pauses, and the lip opening and width per phone class")
     p.add_argument("corpus", metavar="DIR")
     p.add_argument("--figures", default=None, metavar="OUT", help="also write frames and a spectrogram as PNG into OUT")
     p.add_argument("--utt", default=None, help="the utterance of the figures (default: the first)")
 
     # ---- features and rendering ----------------------------------------------------------------------
-    p = _cmd(sub, "features", "synthesis.features:cmd_features",
+    p = _cmd(sub, "features", "synthesis.features.extract:cmd_features",
              "write mfcc.npy and visual.npy per utterance and the AAM (aam.npz) at the corpus root")
     p.add_argument("corpus", metavar="CORPUS")
     p.add_argument("--workers", type=int, default=None, metavar="W")
@@ -74,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     # ---- models --------------------------------------------------------------------------------------
     train = sub.add_parser("train", help="train a model on a corpus with features")
     tsub = train.add_subparsers(dest="kind", required=True, metavar="KIND")
-    p = _cmd(tsub, "swdnn", "synthesis.swdnn_model:cmd_train",
+    p = _cmd(tsub, "swdnn", "synthesis.models.swdnn:cmd_train",
              "train the sliding-window DNN",
              "Train the sliding-window DNN of Taylor et al. (2016). The paper gives no momentum or batch size: "
              "the defaults here (Nesterov momentum 0.9, batch 128) are ours.")
@@ -94,7 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default=None, help="torch device (default: cuda where present, else cpu)")
 
-    p = _cmd(tsub, "hmmi", "synthesis.hmmi:cmd_train",
+    p = _cmd(tsub, "hmmi", "synthesis.models.hmmi.commands:cmd_train",
              "train the HMM-inversion baseline (joint audio-visual phone HMMs, Choi et al.)")
     p.add_argument("corpus", metavar="CORPUS")
     p.add_argument("--out", required=True, metavar="MODEL")
@@ -120,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     for name, help_ in [("windows", "Table 1: validation MSE over audio x visual windows"),
                         ("mfcc", "Figure 1: validation MSE against the number of MFCCs"),
                         ("search", "the paper's randomised hyper-parameter search")]:
-        p = _cmd(esub, name, f"synthesis.experiments:cmd_{name}", help_)
+        p = _cmd(esub, name, f"synthesis.objective.experiments:cmd_{name}", help_)
         p.add_argument("corpus", metavar="CORPUS")
         p.add_argument("--out", default=None, metavar="DIR", help="results folder (default: CORPUS/experiments/" + name + ")")
         p.add_argument("--epochs", type=int, default=20, help="epochs per cell (the paper's selection budget)")
@@ -132,12 +132,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="speed benchmarks, as multiples of real time and of a matrix product")
     bsub = bench.add_subparsers(dest="bench", required=True, metavar="WHAT")
-    p = _cmd(bsub, "features", "synthesis.features:cmd_bench", "MFCC, AAM encode, render-and-encode speed")
+    p = _cmd(bsub, "features", "synthesis.features.extract:cmd_bench", "MFCC, AAM encode, render-and-encode speed")
     p.add_argument("corpus", metavar="CORPUS", nargs="?", default=None,
                    help="a corpus with features (default: a small one built in a temporary folder)")
-    p = _cmd(bsub, "swdnn", "synthesis.swdnn_model:cmd_bench", "SW-DNN prediction (batched, streaming) and training speed")
+    p = _cmd(bsub, "swdnn", "synthesis.models.swdnn:cmd_bench", "SW-DNN prediction (batched, streaming) and training speed")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's, from OMP_NUM_THREADS)")
-    p = _cmd(bsub, "hmmi", "synthesis.hmmi:cmd_bench",
+    p = _cmd(bsub, "hmmi", "synthesis.models.hmmi.commands:cmd_bench",
              "HMMI on a split, transcript-free and with oracle labels: MSE, correlation, iterations, speed, Figure 3")
     p.add_argument("corpus", metavar="CORPUS")
     p.add_argument("model", metavar="MODEL")
@@ -146,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--figure-sentence", default=None, metavar="UTT", help="the sentence of Figure 3 (default: the split's first)")
 
     # ---- evaluation and the study ------------------------------------------------------------------------
-    p = _cmd(sub, "evaluate", "synthesis.evaluate:cmd_evaluate",
+    p = _cmd(sub, "evaluate", "synthesis.objective.evaluate:cmd_evaluate",
              "the paper's objective evaluation on the test split: Table 2, Figures 3 to 5, report.md")
     p.add_argument("corpus", metavar="CORPUS")
     p.add_argument("--model", action="append", required=True, metavar="NAME=MODEL")

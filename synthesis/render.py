@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .aam import AAM
-from .media import frame_count, write_mp4
+from synthesis.features.aam import AAM
+from synthesis.media import frame_count, write_mp4
 
 
 class RenderError(ValueError):
@@ -101,8 +101,8 @@ def render_clip(aam: AAM, params: np.ndarray, audio: np.ndarray | None, rate: in
 
 
 def cmd_render(args) -> int:
-    from .corpus import Corpus
-    from .media import read_audio
+    from synthesis.corpus import Corpus
+    from synthesis.media import read_audio
 
     corpus = Corpus(args.corpus)
     aam = AAM.load(corpus.aam_path)
@@ -134,7 +134,7 @@ def contact_sheet(clips: dict[str, str | os.PathLike], out_png: str | os.PathLik
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .media import atomic_path, probe_mp4, read_video_frames
+    from synthesis.media import atomic_path, probe_mp4, read_video_frames
 
     rows = {label: read_video_frames(path) for label, path in clips.items()}
     fps = probe_mp4(next(iter(clips.values())), count_frames=False).fps or 30

@@ -29,7 +29,7 @@ def tiny_corpus(tmp_path_factory):
     """
     import shutil
 
-    from synthesis.demo_talker import build_corpus, select_sentences
+    from synthesis.corpus.demo_talker.build import build_corpus, select_sentences
 
     root = tmp_path_factory.mktemp("tiny") / "tiny_corpus"
     cached = _tiny_corpus_cache()
@@ -53,10 +53,9 @@ def _tiny_corpus_cache():
 
     repo = Path(__file__).resolve().parent.parent
     h = hashlib.sha256("\n".join(TINY_SENTENCES).encode())
-    for name in ("demo_talker", "phonetics", "face", "media", "corpus"):
-        path = repo / "synthesis" / f"{name}.py"
-        if path.exists():
-            h.update(path.read_bytes())
+    for name in ("corpus/demo_talker/build", "corpus/demo_talker/phonetics", "corpus/demo_talker/face",
+                 "media", "corpus/format"):
+        h.update((repo / "synthesis" / f"{name}.py").read_bytes())
     cache = repo / "work" / ".test-cache"
     cache.mkdir(parents=True, exist_ok=True)
     return cache / f"tiny-{h.hexdigest()[:16]}"
@@ -72,7 +71,7 @@ def tiny_features(tiny_corpus, tmp_path_factory):
     """
     import shutil
 
-    from synthesis.features import extract_features
+    from synthesis.features.extract import extract_features
 
     root = tmp_path_factory.mktemp("tiny_features") / "tiny_features"
     shutil.copytree(tiny_corpus, root)

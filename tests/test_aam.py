@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from synthesis import face
-from synthesis.aam import AAM, AAMConfig, AAMError, aam_hash, psnr
+from synthesis.corpus.demo_talker import face
+from synthesis.features.aam import AAM, AAMConfig, AAMError, aam_hash, psnr
 
 
 def face_clip(n: int, seed: int):
@@ -133,7 +133,7 @@ def test_bad_input_is_refused_with_the_shape_expected(trained, unseen):
 def test_a_format_1_file_without_mesh_margin_still_loads_with_its_hash(tmp_path):
     import json
 
-    from synthesis.aam import _content_hash
+    from synthesis.features.aam import _content_hash
 
     frames, lm = face_clip(40, seed=6)
     old = AAM(AAMConfig(max_frames=40, margin=0.0)).fit(frames, lm)

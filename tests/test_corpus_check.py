@@ -9,7 +9,7 @@ import pytest
 
 from synthesis.cli import main
 from synthesis.corpus import Corpus, Phone, read_lab, write_lab
-from synthesis.corpus_check import check_corpus
+from synthesis.corpus.check import check_corpus
 
 
 @pytest.fixture

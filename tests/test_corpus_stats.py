@@ -6,7 +6,7 @@ import shutil
 
 from synthesis.cli import main
 from synthesis.corpus import Corpus
-from synthesis.corpus_stats import PHONE_CLASSES, lip_table, open_corpus
+from synthesis.corpus.stats import PHONE_CLASSES, lip_table, open_corpus
 
 
 def test_the_lip_table_shows_the_face_following_the_speech(tiny_corpus):

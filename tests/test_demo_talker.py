@@ -8,11 +8,10 @@ import numpy as np
 import pytest
 from scipy.spatial import Delaunay
 
-from synthesis import demo_talker, face
+from synthesis.corpus.demo_talker import build as demo_talker, face
 from synthesis.cli import main
-from synthesis.corpus import Corpus
+from synthesis.corpus import PHONE_SET, Corpus
 from synthesis.media import frame_count, probe_mp4
-from synthesis.phonetics import PHONE_SET
 
 from conftest import TINY_SENTENCES
 

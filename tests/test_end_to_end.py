@@ -19,8 +19,8 @@ def tiny_models(tiny_features, tmp_path_factory):
     from swdnn.network import SWDNNConfig
     from swdnn.train import TrainConfig
     from synthesis.corpus import Corpus
-    from synthesis.hmmi import HMMIConfig, HMMIModel
-    from synthesis.swdnn_model import SWDNNModel
+    from synthesis.models.hmmi import HMMIConfig, HMMIModel
+    from synthesis.models.swdnn import SWDNNModel
 
     corpus = Corpus(tiny_features)
     out = tmp_path_factory.mktemp("models")
@@ -34,7 +34,7 @@ def tiny_models(tiny_features, tmp_path_factory):
 def test_evaluate_writes_table2_the_figures_and_a_report(tiny_features, tiny_models, tmp_path):
     from synthesis import media
     from synthesis.corpus import Corpus
-    from synthesis.evaluate import evaluate
+    from synthesis.objective.evaluate import evaluate
 
     sw, hm = tiny_models
     corpus = Corpus(tiny_features)
@@ -63,7 +63,7 @@ def test_evaluate_writes_table2_the_figures_and_a_report(tiny_features, tiny_mod
 
 
 def _speech(corpus, utt):
-    from synthesis.evaluate import speech_frames
+    from synthesis.objective.evaluate import speech_frames
 
     n = len(corpus.visual(utt))
     mask = np.zeros(n, bool)
@@ -75,7 +75,7 @@ def test_evaluate_refuses_a_model_trained_for_another_aam(tiny_features, tiny_mo
     import shutil
 
     from synthesis.corpus import Corpus
-    from synthesis.evaluate import evaluate
+    from synthesis.objective.evaluate import evaluate
 
     other = tmp_path / "other"
     shutil.copytree(tiny_features, other)

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from synthesis import evaluate as ev
+from synthesis.objective import evaluate as ev
 from synthesis.corpus import Phone
 
 PHONES = [Phone(0.0, 0.2, "sil"), Phone(0.2, 0.5, "b"), Phone(0.5, 0.9, "aa"), Phone(0.9, 1.0, "sil")]

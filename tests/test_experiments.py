@@ -7,7 +7,7 @@ import pytest
 
 from swdnn.network import SWDNNConfig
 from synthesis.corpus import Corpus, Phone, write_lab
-from synthesis.experiments import (SEARCH_SPACE, ExperimentError, _load, experiment_mfcc, experiment_search,
+from synthesis.objective.experiments import (SEARCH_SPACE, ExperimentError, _load, experiment_mfcc, experiment_search,
                                    experiment_windows, mean_baseline, raw_validation_mse, search_trials, window_cells)
 
 SMALL = SWDNNConfig(hidden=16, layers=1, dropout=0.0)

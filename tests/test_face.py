@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial import Delaunay
 
-from synthesis import face
+from synthesis.corpus.demo_talker import face
 from synthesis.corpus import Phone
 
 # the range of each control VocalTractLab allows (LD, LP, JA, TTX, TTY)

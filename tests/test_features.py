@@ -7,11 +7,11 @@ import shutil
 import numpy as np
 import pytest
 
-from synthesis.aam import AAM, aam_hash
-from synthesis.audio_features import mfcc, n_mfcc_frames
+from synthesis.features.aam import AAM, aam_hash
+from synthesis.features.mfcc import mfcc, n_mfcc_frames
 from synthesis.cli import main
 from synthesis.corpus import Corpus
-from synthesis.features import FeaturesError, bench, extract_features, reconstruction_report
+from synthesis.features.extract import FeaturesError, bench, extract_features, reconstruction_report
 from synthesis.media import frame_count, read_video_frames
 
 

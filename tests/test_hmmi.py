@@ -6,17 +6,11 @@ import pytest
 import torch
 
 from synthesis.corpus import Phone
-from synthesis.hmmi import (
-    HMMIConfig,
-    HMMIError,
-    HMMIModel,
-    chain_forward_backward,
-    frame_ranges,
-    gaussian_logpdf,
-    phone_scores,
-    visual_to_feature_rate,
-    _logsumexp,
-)
+from synthesis.models.hmmi import HMMIConfig, HMMIError, HMMIModel
+from synthesis.models.hmmi.chains import chain_forward_backward
+from synthesis.models.hmmi.decoding import phone_scores
+from synthesis.models.hmmi.features import frame_ranges, visual_to_feature_rate
+from synthesis.models.hmmi.gaussians import gaussian_logpdf, logsumexp
 
 PHONES = ["aa", "b", "iy", "s", "m", "uw"]
 N_VISUAL = 3
@@ -84,7 +78,7 @@ def test_forward_backward_equals_hmmlearn():
     ll_ref, post_ref = ref.score_samples(x)
 
     lbm = gaussian_logpdf(x, ref.means_.reshape(-1, D), ref.covars_.reshape(-1, D, D)).reshape(T, S, M)
-    log_b = _logsumexp(lbm + np.log(ref.weights_), 2)
+    log_b = logsumexp(lbm + np.log(ref.weights_), 2)
     log_self = np.log(np.diag(ref.transmat_))
     log_next = np.log(np.r_[np.diag(ref.transmat_, 1), 1.0])  # last entry unused: hmmlearn has no exit
     ll, gamma = chain_forward_backward(log_b[None], np.array([T]), log_self[None], log_next[None],
@@ -187,7 +181,7 @@ def test_the_grammar_scale_is_chosen_on_validation_sentences():
     m = HMMIModel(HMMIConfig(n_mfcc=6, iterations=1)).fit_features(
         synthetic_utterances(20), fps=30, validation=[(mf, ph) for mf, _, ph in synthetic_utterances(3, seed=5)],
         progress=False)
-    from synthesis.hmmi import LM_SCALES, PHONE_PENALTIES
+    from synthesis.models.hmmi import LM_SCALES, PHONE_PENALTIES
 
     assert m.config.lm_scale in LM_SCALES and m.config.phone_penalty in PHONE_PENALTIES
     assert any(line.startswith("grammar scale") for line in m.training_log_)

@@ -22,7 +22,7 @@ def trained(tiny_features, tmp_path_factory):
 
 
 def test_train_hmmi_writes_a_model_that_predicts_the_contracted_frames(tiny_features, trained, tmp_path):
-    from synthesis.aam import aam_hash
+    from synthesis.features.aam import aam_hash
     from synthesis.models import load_model
 
     model = load_model(trained)

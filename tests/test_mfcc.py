@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from synthesis.audio_features import FrontEnd, FrontEndError, mfcc, n_mfcc_frames
+from synthesis.features.mfcc import FrontEnd, FrontEndError, mfcc, n_mfcc_frames
 
 
 def speech_like(duration_s: float = 3.0, rate: int = 16000, seed: int = 0) -> np.ndarray:

@@ -4,8 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from synthesis import phonetics as ph
-from synthesis.demo_talker import gestural_score, harvard_sentences, set_f0_tier, split_of
+from synthesis.corpus import CONSONANTS, PHONE_SET, VOWELS
+from synthesis.corpus.demo_talker import phonetics as ph
+from synthesis.corpus.demo_talker.build import gestural_score, harvard_sentences, set_f0_tier, split_of
 
 
 def _score(tmp_path, symbols):
@@ -32,7 +33,7 @@ def test_every_emitted_symbol_makes_its_own_gesture(tmp_path, baseline, symbol):
 
 
 def test_every_english_phone_is_mapped_to_supported_symbols():
-    for phone in ph.VOWELS + ph.CONSONANTS:
+    for phone in VOWELS + CONSONANTS:
         assert ph.ARPABET_TO_VTL[phone], phone
     assert ph.ARPABET_TO_VTL["w"] == ("u",)  # rounds and protrudes the lips
     for phone in ("r", "er"):  # JD3's r is a uvular fricative: never used
@@ -59,7 +60,7 @@ def test_segments_have_sil_at_the_ends_and_an_sp_at_a_comma():
     assert labels == ["sil", "w", "iy", "w", "ah", "n", "sp", "t", "uw", "sil"]
     sp = segs[labels.index("sp")]
     assert ph.PAUSE_S[0] <= sp.duration <= ph.PAUSE_S[1]
-    assert all(s.label in ph.PHONE_SET for s in segs)
+    assert all(s.label in PHONE_SET for s in segs)
 
 
 def test_stress_and_phrase_final_position_lengthen_vowels():

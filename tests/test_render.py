@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from synthesis.aam import AAM, psnr
+from synthesis.features.aam import AAM, psnr
 from synthesis.cli import main
 from synthesis.corpus import Corpus
 from synthesis.media import probe_mp4, read_video_frames, write_wav

@@ -4,9 +4,9 @@ import pytest
 import torch
 
 from swdnn.network import SWDNN, Normaliser, SWDNNConfig
-from synthesis.audio_features import FrontEnd, mfcc
+from synthesis.features.mfcc import FrontEnd, mfcc
 from synthesis.media import frame_count, write_wav
-from synthesis.swdnn_model import AudioStream, StreamingMFCC, SWDNNError, SWDNNModel
+from synthesis.models.swdnn import AudioStream, StreamingMFCC, SWDNNError, SWDNNModel
 
 
 def speechy(seconds, rate, channels=1, seed=0):

@@ -5,7 +5,7 @@ import torch
 
 from synthesis.cli import main
 from synthesis.models import load_model
-from synthesis.swdnn_model import EpochBar
+from synthesis.models.swdnn import EpochBar
 from test_experiments import fake_corpus
 
 TINY = ["--hidden", "16", "--layers", "1", "--audio-window", "8", "--mfcc", "13", "--batch-size", "32"]

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .corpus import Corpus, Phone, speech_span
-from .media import atomic_path
+from synthesis.corpus import Corpus, Phone, speech_span
+from synthesis.media import atomic_path
 
 #: The paper's Table 2 (KB-2k corpus), for comparison.
 PAPER_TABLE2 = {"SW-DNN": {"mse": 59.2, "cc": 0.83}, "HMMI": {"mse": 88.9, "cc": 0.74}}
@@ -343,8 +343,8 @@ def side_by_side(corpus: Corpus, s: Sentence, conditions: list[str], out_path: P
     """One clip, GT | model | model ..., each panel labelled, with the sentence's own audio."""
     import cv2
 
-    from .aam import AAM
-    from .media import write_mp4
+    from synthesis.features.aam import AAM
+    from synthesis.media import write_mp4
 
     aam = AAM.load(corpus.aam_path)
     audio, rate = corpus.audio(s.utt)
@@ -447,7 +447,7 @@ def markdown_to_html(md: str, title: str) -> str:
 def evaluate(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Path, *,
              framewise: str | None = None, command: str = "") -> dict:
     """Run the whole evaluation; write table2.csv, the figures, the side-by-side clip and report.md/html."""
-    from .models import load_models_for
+    from synthesis.models import load_models_for
 
     t0 = time.time()
     out.mkdir(parents=True, exist_ok=True)
@@ -554,7 +554,7 @@ Took {summary['seconds']:.0f} s.
 
 
 def cmd_evaluate(args) -> int:
-    from .models import parse_named_models
+    from synthesis.models import parse_named_models
 
     corpus = Corpus(args.corpus)
     command = "python -m synthesis " + " ".join(shlex.quote(a) for a in sys.argv[1:])

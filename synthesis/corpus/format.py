@@ -23,6 +23,12 @@ from pathlib import Path
 import numpy as np
 
 SPLITS = ("train", "val", "test")
+#: The phone set of the corpus labels: lowercase ARPAbet without stress digits, plus silences.
+VOWELS = ("aa", "ae", "ah", "ao", "aw", "ay", "eh", "er", "ey", "ih", "iy", "ow", "oy", "uh", "uw")
+CONSONANTS = ("b", "ch", "d", "dh", "f", "g", "hh", "jh", "k", "l", "m", "n", "ng", "p", "r", "s", "sh",
+              "t", "th", "v", "w", "y", "z", "zh")
+SILENCES = ("sil", "sp")
+PHONE_SET = frozenset(VOWELS + CONSONANTS + SILENCES)
 HTK_UNITS_PER_S = 10_000_000  # HTK label times are in 100 ns units
 
 
@@ -72,7 +78,7 @@ def speech_span(phones: list[Phone]) -> tuple[float, float]:
 
 
 class Corpus:
-    """Read access to a corpus folder. Checking it is :func:`synthesis.corpus_check.check_corpus`."""
+    """Read access to a corpus folder. Checking it is :func:`synthesis.corpus.check.check_corpus`."""
 
     def __init__(self, root: str | os.PathLike):
         self.root = Path(root)
@@ -115,7 +121,7 @@ class Corpus:
         return self.path(utt, "text.txt").read_text().strip()
 
     def audio(self, utt: str) -> tuple[np.ndarray, int]:
-        from .media import read_audio
+        from synthesis.media import read_audio
 
         return read_audio(self.path(utt, "audio.wav"))
 

@@ -23,7 +23,7 @@ from math import gcd
 
 import numpy as np
 
-from .media import frame_count, mono
+from synthesis.media import frame_count, mono
 
 
 class FrontEndError(ValueError):

@@ -528,7 +528,7 @@ class AAM:
 
     def save(self, path: str | os.PathLike) -> None:
         """Write ``aam.npz`` atomically, with the content hash of what it holds."""
-        from .media import atomic_path
+        from synthesis.media import atomic_path
 
         state = self._state()
         self._hash = _content_hash(state)

@@ -16,8 +16,8 @@ import numpy as np
 
 #: kind -> "module:Class"; a new model kind drops in here and everything downstream takes it.
 MODEL_KINDS = {
-    "swdnn": "synthesis.swdnn_model:SWDNNModel",
-    "hmmi": "synthesis.hmmi:HMMIModel",
+    "swdnn": "synthesis.models.swdnn:SWDNNModel",
+    "hmmi": "synthesis.models.hmmi:HMMIModel",
 }
 #: The condition name a model's clips get in a study bundle unless the user names it.
 DISPLAY_NAMES = {"swdnn": "SW-DNN", "hmmi": "HMMI"}
@@ -74,7 +74,7 @@ def write_model_file(path: str | os.PathLike, state: dict) -> None:
     """Save a model's dict (with its ``kind`` and ``format``) atomically: no half-written model file."""
     import torch
 
-    from .media import atomic_path
+    from synthesis.media import atomic_path
 
     with atomic_path(path) as tmp:
         torch.save(state, tmp)
@@ -108,7 +108,7 @@ def load_models_for(aam_path: str | os.PathLike, named: list[tuple[str | None, s
     A model without a name is named by its kind (``SW-DNN``, ``HMMI``). Refused: two models of one name,
     a name in ``taken``, and a model trained for another AAM (its recorded hash differs).
     """
-    from .aam import aam_hash
+    from synthesis.features.aam import aam_hash
 
     expected = aam_hash(aam_path)
     models: dict[str, Model] = {}
@@ -136,8 +136,8 @@ def parse_named_models(specs: list[str]) -> list[tuple[str | None, str]]:
 def cmd_predict(args) -> int:
     from tqdm import tqdm
 
-    from .corpus import read_lab
-    from .media import atomic_path, read_audio
+    from synthesis.corpus import read_lab
+    from synthesis.media import atomic_path, read_audio
 
     model = load_model(args.model)
     many = len(args.audio) > 1

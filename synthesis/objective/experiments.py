@@ -29,8 +29,8 @@ from swdnn.network import SWDNNConfig, predict
 from swdnn.train import TrainConfig, TrainError, default_device, fit, normaliser_for
 from swdnn.windows import Recording, audio_window_ms, visual_window_ms
 
-from .corpus import Corpus, CorpusError
-from .swdnn_model import EpochBar, corpus_recordings
+from synthesis.corpus import Corpus, CorpusError
+from synthesis.models.swdnn import EpochBar, corpus_recordings
 
 AUDIO_WINDOWS = (8, 16, 24, 32, 40)  # MFCC frames: 100 to 420 ms
 VISUAL_WINDOWS = (1, 3, 5, 7, 9)  # video frames: 33 to 300 ms at 30 fps

@@ -21,8 +21,8 @@ from swdnn.stream import StreamingPredictor, lookahead_ms
 from swdnn.train import TrainConfig, default_device, fit
 from swdnn.windows import Recording, speech_frames
 
-from .corpus import Corpus, CorpusError, speech_span
-from .media import frame_count, mono
+from synthesis.corpus import Corpus, CorpusError, speech_span
+from synthesis.media import frame_count, mono
 
 KIND = "swdnn"
 FILE_FORMAT = 1
@@ -75,11 +75,11 @@ class SWDNNModel:
 
     def fit(self, corpus: Corpus, *, checkpoint: str | os.PathLike | None = None, progress=None) -> "SWDNNModel":
         """Train on the corpus's training split, keeping the epoch with the lowest validation MSE."""
-        from .aam import aam_hash
+        from synthesis.features.aam import aam_hash
 
         if not corpus.aam_path.is_file():
             raise CorpusError(f"{corpus.aam_path}: missing (run `python -m synthesis features {corpus.root}` first)")
-        from .features import corpus_frontend
+        from synthesis.features.extract import corpus_frontend
 
         self.frontend = self.frontend or corpus_frontend(corpus)
         self.aam_hash = aam_hash(corpus.aam_path)
@@ -99,7 +99,7 @@ class SWDNNModel:
 
     def features(self, audio: np.ndarray, rate: int) -> tuple[np.ndarray, int]:
         """(MFCC frames (n, n_mfcc) raw, video frames) of an audio array, refusing audio too short."""
-        from .audio_features import mfcc
+        from synthesis.features.mfcc import mfcc
 
         samples = np.asarray(audio)
         if samples.ndim == 2 and samples.shape[1] > 2:
@@ -139,14 +139,14 @@ class SWDNNModel:
         }
 
     def save(self, path: str | os.PathLike) -> None:
-        from .models import write_model_file
+        from synthesis.models import write_model_file
 
         write_model_file(path, self.state_dict())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "SWDNNModel":
-        from .audio_features import FrontEnd
-        from .models import read_model_state
+        from synthesis.features.mfcc import FrontEnd
+        from synthesis.models import read_model_state
 
         state = read_model_state(path, kind=KIND, file_format=FILE_FORMAT)
         model = cls(SWDNNConfig(**state["config"]), TrainConfig(**state["train_config"]),
@@ -165,7 +165,7 @@ class SWDNNModel:
 class StreamingMFCC:
     """MFCC frames of audio arriving in chunks, each returned once no later audio can change it.
 
-    Frame ``i`` is computed by :func:`synthesis.audio_features.mfcc` on a stretch of the audio that
+    Frame ``i`` is computed by :func:`synthesis.features.mfcc.mfcc` on a stretch of the audio that
     starts far enough before its window for the resampler's filter and the pre-emphasis, at a sample
     where the resampler's phase and the 10 ms frame grid line up with the whole recording's, so it
     equals the offline frame (to float rounding).
@@ -190,7 +190,7 @@ class StreamingMFCC:
         return r * self.down / self.up
 
     def _compute(self, first: int, upto: int | None) -> np.ndarray:
-        from .audio_features import mfcc
+        from synthesis.features.mfcc import mfcc
 
         hop, L = self.fe.hop, self.fe.frame_len
         lo = int(np.floor(self._in_samples(first * hop - L // 2 - 1))) - self.margin
@@ -223,7 +223,7 @@ class StreamingMFCC:
 
     def finish(self) -> np.ndarray:
         """The remaining frames, up to ``n_mfcc_frames(duration)``."""
-        from .audio_features import n_mfcc_frames
+        from synthesis.features.mfcc import n_mfcc_frames
 
         total = n_mfcc_frames(self.received / self.rate, self.fe)
         if total <= self.emitted:
@@ -346,7 +346,7 @@ def bench(*, device: str | None = None, visual_dims: int = 47, seconds_of_audio:
 
     from swdnn.train import sgd, train_epoch
 
-    from .audio_features import FrontEnd
+    from synthesis.features.mfcc import FrontEnd
 
     device = device or default_device()
     cuda = device.startswith("cuda")

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .corpus import Corpus, CorpusError
+from synthesis.corpus import Corpus, CorpusError
 
 #: The classes of the issue's "the face follows the speech" check.
 PHONE_CLASSES = {
@@ -78,7 +78,7 @@ def open_corpus(root) -> tuple[Corpus, bool]:
     root = Path(root)
     if (root / "corpus.json").is_file() or not (root / ".build.json").is_file():
         return Corpus(root), False
-    from . import demo_talker, face
+    from synthesis.corpus.demo_talker import build as demo_talker, face
 
     c = Corpus.__new__(Corpus)
     c.root = root
@@ -146,7 +146,7 @@ def write_figures(corpus: Corpus, utt: str, out) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .media import read_video_frames
+    from synthesis.media import read_video_frames
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

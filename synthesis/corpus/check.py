@@ -21,9 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .corpus import SPLITS, CorpusError, read_lab
-from .media import MediaError, frame_count, probe_mp4, read_audio
-from .phonetics import PHONE_SET
+from synthesis.corpus import PHONE_SET, SPLITS, CorpusError, read_lab
+from synthesis.media import MediaError, frame_count, probe_mp4, read_audio
 
 REQUIRED_FILES = ("audio.wav", "video.mp4", "landmarks.npy", "phones.lab", "text.txt")
 DEMO_FILES = ("articulators.npz",)

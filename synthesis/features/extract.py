@@ -1,7 +1,7 @@
 """``python -m synthesis features CORPUS``: MFCCs and AAM parameters per utterance, the AAM at the root.
 
 Writes, for every utterance of the corpus, ``mfcc.npy`` ((n_mfcc_frames(duration), 40) float32 at
-100 Hz: all 40 cepstra of the default :class:`~synthesis.audio_features.FrontEnd`) and ``visual.npy``
+100 Hz: all 40 cepstra of the default :class:`~synthesis.features.mfcc.FrontEnd`) and ``visual.npy``
 ((frame_count(duration, fps), n_params) float32: the AAM parameters of each video frame), and
 ``aam.npz`` at the root, built from the training split only. ``features.json`` at the root records the
 AAM hash and front-end settings the per-utterance files were made with: a second run skips what is
@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .aam import AAM, AAMConfig
-from .audio_features import FrontEnd, mfcc
-from .corpus import Corpus
-from .media import atomic_path, frame_count, read_video_frames
+from synthesis.features.aam import AAM, AAMConfig
+from synthesis.features.mfcc import FrontEnd, mfcc
+from synthesis.corpus import Corpus
+from synthesis.media import atomic_path, frame_count, read_video_frames
 
 MANIFEST = "features.json"
 
@@ -43,7 +43,7 @@ def corpus_frontend(corpus: Corpus) -> FrontEnd:
 
 def refuse_broken_corpus(root: Path) -> None:
     """Raise :class:`FeaturesError` with ``corpus check``'s messages if the corpus breaks the format."""
-    from .corpus_check import check_corpus
+    from synthesis.corpus.check import check_corpus
 
     problems, _ = check_corpus(root, progress=sys.stderr.isatty())
     if problems:
@@ -184,7 +184,7 @@ def reconstruction_report(corpus: Corpus, aam: AAM, *, split: str = "test", max_
 
     Frames are taken evenly from the split's utterances, at most ``max_frames``.
     """
-    from .aam import psnr
+    from synthesis.features.aam import psnr
 
     utts = corpus.ids(split)
     if not utts:
@@ -224,8 +224,8 @@ def mfcc_agreement(recordings, frontend: FrontEnd = FrontEnd()) -> np.ndarray | 
         import python_speech_features as psf
     except ImportError:
         return None
-    from .audio_features import resample
-    from .media import mono
+    from synthesis.features.mfcc import resample
+    from synthesis.media import mono
 
     ours, ref = [], []
     for samples, rate in recordings:
@@ -243,7 +243,7 @@ def mfcc_agreement(recordings, frontend: FrontEnd = FrontEnd()) -> np.ndarray | 
 
 def bench(corpus: Corpus, *, utterances: int = 8) -> dict:
     """Speeds on up to ``utterances`` test (then train) utterances: seconds of media per second of wall time."""
-    from .render import render_clip
+    from synthesis.render import render_clip
 
     aam = AAM.load(corpus.aam_path)
     utts = (corpus.ids("test") + corpus.ids("val") + corpus.ids("train"))[:utterances]
@@ -289,7 +289,7 @@ def cmd_bench(args) -> int:
             raise FeaturesError(f"{corpus.aam_path}: missing; run `python -m synthesis features {args.corpus}` first")
         result = bench(corpus)
     else:
-        from .demo_talker import build_corpus, harvard_sentences, select_sentences
+        from synthesis.corpus.demo_talker.build import build_corpus, harvard_sentences, select_sentences
 
         with tempfile.TemporaryDirectory() as tmp:
             root = Path(tmp) / "bench"

@@ -17,13 +17,6 @@ from functools import lru_cache
 
 import numpy as np
 
-#: The phone set of the corpus labels: lowercase ARPAbet without stress digits, plus silences.
-VOWELS = ("aa", "ae", "ah", "ao", "aw", "ay", "eh", "er", "ey", "ih", "iy", "ow", "oy", "uh", "uw")
-CONSONANTS = ("b", "ch", "d", "dh", "f", "g", "hh", "jh", "k", "l", "m", "n", "ng", "p", "r", "s", "sh",
-              "t", "th", "v", "w", "y", "z", "zh")
-SILENCES = ("sil", "sp")
-PHONE_SET = frozenset(VOWELS + CONSONANTS + SILENCES)
-
 #: ARPAbet -> VocalTractLab (JD3, German SAMPA) symbols. A tuple of two is realised as two targets,
 #: the first taking :data:`FIRST_TARGET_SHARE` of the phone's duration. ``ah`` is resolved by stress.
 ARPABET_TO_VTL: dict[str, tuple[str, ...]] = {

@@ -1,8 +1,8 @@
 """The demo talker: ``python -m synthesis corpus build OUT``, a talking-face corpus with no download.
 
-Per sentence: pronunciation and prosody (:mod:`synthesis.phonetics`) -> a VocalTractLab segment file ->
+Per sentence: pronunciation and prosody (:mod:`synthesis.corpus.demo_talker.phonetics`) -> a VocalTractLab segment file ->
 gestural score (with our own F0 tier) -> tract-parameter trajectories and 44.1 kHz audio -> the rendered
-lower face (:mod:`synthesis.face`) -> the utterance folder of the corpus format (see
+lower face (:mod:`synthesis.corpus.demo_talker.face`) -> the utterance folder of the corpus format (see
 :mod:`synthesis.corpus`).
 
 Every utterance is written into a hidden temporary folder and renamed into place when complete, so a
@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import face, phonetics
-from .corpus import SPLITS, Phone, write_lab
-from .media import atomic_path, frame_count, write_mp4, write_wav
+from synthesis.corpus.demo_talker import face, phonetics
+from synthesis.corpus import SPLITS, Phone, write_lab
+from synthesis.media import atomic_path, frame_count, write_mp4, write_wav
 
 FPS = 30
 AUDIO_RATE = 44100  # VocalTractLab's rate, kept as it is

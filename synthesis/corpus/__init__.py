@@ -1,0 +1,16 @@
+"""Corpora: the format on disk (:mod:`.format`, re-exported here), its checker (:mod:`.check`), its
+statistics (:mod:`.stats`) and the sources that write one: the demo talker (:mod:`.demo_talker`)."""
+from synthesis.corpus.format import (  # noqa: F401
+    CONSONANTS,
+    HTK_UNITS_PER_S,
+    PHONE_SET,
+    SILENCES,
+    SPLITS,
+    VOWELS,
+    Corpus,
+    CorpusError,
+    Phone,
+    read_lab,
+    speech_span,
+    write_lab,
+)
