@@ -28,7 +28,7 @@ def _cmd(sub, name: str, target: str, help: str, description: str | None = None)
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="python -m synthesis",
+        prog="synthesis",
         description="Audio-to-visual speech conversion (SW-DNN, Taylor et al. 2016), its HMMI baseline, the "
         "demo talker and the study bundles of the perceptual evaluation.",
     )

@@ -111,7 +111,10 @@ def test_search_trials_are_drawn_from_the_papers_ranges_and_ranked(tmp_path, mon
                                base=SWDNNConfig(audio_window=24, n_mfcc=40, hidden=16, layers=1))
     assert [r["val_mse"] for r in ranked] == sorted(r["val_mse"] for r in ranked)
     assert {r["trial"] for r in ranked} == {1, 2}
-    assert (tmp_path / "s" / "ranked.csv").is_file() and (tmp_path / "s" / "search.png").is_file()
+    assert (tmp_path / "s" / "search.png").is_file()
+    table = list(csv.DictReader((tmp_path / "s" / "ranked.csv").open()))
+    assert [r["rank"] for r in table] == ["1", "2"]
+    assert [float(r["val_mse"]) for r in table] == [r["val_mse"] for r in ranked]
 
 
 def test_a_corpus_without_features_is_refused_with_the_file(tmp_path):

@@ -7,7 +7,6 @@ computed in 47 dimensional visual feature space"). Models are read through the s
 """
 from __future__ import annotations
 
-import csv
 import html
 import itertools
 import json
@@ -18,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from synthesis.corpus import Corpus, Phone, speech_span
 from synthesis.media import atomic_path
@@ -370,13 +370,14 @@ def _fmt(x, digits=2) -> str:
     return "n/a" if x is None or not np.isfinite(x) else f"{x:.{digits}f}"
 
 
-def write_table2_csv(rows: list[dict], path: Path) -> None:
-    keys = ["condition", "sentences", "mse", "mse_se", "cc", "cc_se", "cc_flat", "delta", "change_error",
-            "paper_mse", "paper_cc"]
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
+TABLE2_COLUMNS = ["condition", "sentences", "mse", "mse_se", "cc", "cc_se", "cc_flat", "delta", "change_error",
+                  "paper_mse", "paper_cc"]
+
+
+def write_csv(table: pd.DataFrame, path: Path) -> None:
+    """RFC 4180 CSV (CRLF line ends), a missing value as ``nan``, as the files have always been."""
+    with atomic_path(path) as tmp:
+        table.to_csv(tmp, index=False, na_rep="nan", lineterminator="\r\n")
 
 
 def table2_markdown(rows: list[dict], gt_delta: float) -> str:
@@ -464,18 +465,15 @@ def evaluate(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Pa
 
     rows = table2(sentences, conditions)
     sig = significance(rows, model_names)
-    write_table2_csv(rows, out / "table2.csv")
+    write_csv(pd.DataFrame(rows, columns=TABLE2_COLUMNS), out / "table2.csv")
 
     # Figure 3 on the test sentence with the most phones, so that there is something to see
     shown = max(sentences, key=lambda s: len(s.phones))
     files = figure3(shown, model_names, corpus.fps, out)
     instances = {n: phone_errors(sentences, n, corpus.fps) for n in model_names}
     phonemes = {n: per_phoneme(instances[n]) for n in model_names}
-    with atomic_path(out / "per_phoneme.csv") as tmp, open(tmp, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["model", "phone", "mse", "se", "frames", "instances"])
-        for n, rws in phonemes.items():
-            w.writerows([n, r["phone"], r["mse"], r["se"], r["frames"], r["instances"]] for r in rws)
+    write_csv(pd.concat([pd.DataFrame(rws).assign(model=n) for n, rws in phonemes.items()])
+              [["model", "phone", "mse", "se", "frames", "instances"]], out / "per_phoneme.csv")
     files += figure4(phonemes, out)
     first = model_names[0]
     f5, r5 = figure5(instances[first], first, out)

@@ -24,6 +24,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from swdnn.network import SWDNNConfig, predict
 from swdnn.train import TrainConfig, TrainError, default_device, fit, normaliser_for
@@ -287,11 +288,7 @@ def experiment_search(corpus: Corpus, out: Path, *, trials: int = 20, epochs: in
     rows = run_cells(out, _settings("search", corpus, epochs, seed, base), cells,
                      _trainer(train, val, base, TrainConfig(epochs=epochs, seed=seed), device), desc="search trials")
     ranked = sorted(rows, key=lambda r: r["val_mse"])
-    with (out / "ranked.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["rank"] + list(ranked[0]))
-        w.writeheader()
-        for i, r in enumerate(ranked, 1):
-            w.writerow({"rank": i, **r})
+    pd.DataFrame(ranked).rename(lambda i: i + 1).rename_axis("rank").to_csv(out / "ranked.csv", lineterminator="\r\n")
     _plot_search(ranked, out / "search.png", title=f"randomised search: {corpus.name}, {epochs} epochs per trial")
     print(f"{'rank':>4s} {'trial':>5s} {'layers':>6s} {'hidden':>6s} {'dropout':>7s} {'lr':>9s} {'val MSE':>9s}")
     for i, r in enumerate(ranked, 1):
