@@ -18,7 +18,7 @@ DEMO_SENTENCES = 150  # enough for a test split of 20 (the paper's subjective-te
 DEMO_SWDNN_EPOCHS = 40  # the paper's 200 are capped for the default demo; FULL=1 uses 200
 # The paper's learning rate (1e-4, the `train swdnn` default) leaves a 150-sentence corpus's network at
 # the training mean after 40 epochs (validation MSE 1.00, z-scored). On the 720-sentence corpus 0.1
-# reaches in 4 epochs the validation MSE that 1e-2 reaches in 19, and stays stable (README, Results).
+# reaches in 4 epochs the validation MSE that 1e-2 reaches in 19, and stays stable (docs/results.md).
 DEMO_SWDNN_LR = 0.1
 STUDY_SLUG = "demo"
 EXPERIMENTER = "experimenter"

@@ -1,6 +1,6 @@
 """``python -m synthesis corpus check DIR``: every way a folder breaks the corpus format, with file and reason.
 
-What is checked (see :mod:`synthesis.corpus` and the README's "Corpus format"):
+What is checked (see :mod:`synthesis.corpus` and docs/corpus.md):
 
 - ``corpus.json``: present, valid JSON, with ``fps``, ``audio_rate``, ``landmark_names`` and a ``split``
   of ``train``/``val``/``test`` lists; no utterance id twice; every id names an utterance folder;

@@ -1,6 +1,6 @@
 """The corpus on disk: reading it, and the HTK label files inside it.
 
-Layout (see README, "Corpus format")::
+Layout (see docs/corpus.md)::
 
     CORPUS/corpus.json          name, fps, audio_rate, landmark_names, split {train, val, test}, build
     CORPUS/<utt>/audio.wav      the utterance's audio
