@@ -9,7 +9,7 @@ from synthesis.corpus import Phone
 from synthesis.models.hmmi import HMMIConfig, HMMIError, HMMIModel
 from synthesis.models.hmmi.chains import chain_forward_backward
 from synthesis.models.hmmi.decoding import phone_scores
-from synthesis.models.hmmi.features import frame_ranges, visual_to_feature_rate
+from synthesis.models.hmmi.features import feature_rate_to_video, frame_ranges, visual_to_feature_rate
 from synthesis.models.hmmi.gaussians import gaussian_logpdf, logsumexp
 
 PHONES = ["aa", "b", "iy", "s", "m", "uw"]
@@ -44,7 +44,7 @@ def synthetic_utterances(n: int, seed: int = 0, fps: int = 30, rare: str | None 
             t += d
         v100 += rng.normal(0, 0.1, v100.shape)
         n_video = int(np.floor(T / 100 * fps + 0.5))
-        at = np.minimum(((np.arange(n_video) + 0.5) / fps * 100).astype(int), T - 1)
+        at = np.minimum(np.round(np.arange(n_video) / fps * 100).astype(int), T - 1)  # frame k at k / fps
         out.append((mf.astype(np.float32), v100[at].astype(np.float32), phones))
     return out
 
@@ -116,14 +116,23 @@ def test_gaussian_logpdf_equals_scipy():
         np.testing.assert_allclose(got[:, g], multivariate_normal(mu[g], cov[g]).logpdf(x), rtol=1e-10)
 
 
-def test_visual_upsampling_is_a_cubic_spline_through_the_video_frame_centres():
+def test_visual_upsampling_is_a_cubic_spline_through_the_video_frame_times():
     fps, k = 30, np.arange(12)
-    visual = np.stack([2.0 * (k + 0.5) / fps, ((k + 0.5) / fps) ** 3], axis=1)  # linear and cubic in time
+    visual = np.stack([2.0 * k / fps, (k / fps) ** 3], axis=1)  # frame k shows time k / fps
     up = visual_to_feature_rate(visual, fps, 40)
     t = np.arange(40) / 100
-    inside = (t >= 0.5 / fps) & (t <= 11.5 / fps)
+    inside = t <= 11 / fps
     np.testing.assert_allclose(up[inside, 0], 2.0 * t[inside], atol=1e-12)
-    assert np.all(up[t < 0.5 / fps] == visual[0])  # held, not extrapolated
+    assert np.all(up[t > 11 / fps] == visual[-1])  # held, not extrapolated
+
+
+def test_downsampling_to_the_video_rate_reads_frame_k_at_k_over_fps():
+    t = np.arange(100) / 100
+    video = feature_rate_to_video(np.stack([t, 3 * t], axis=1), 25, 20)
+    np.testing.assert_allclose(video[:, 0], np.arange(20) / 25, atol=1e-12)
+    up = visual_to_feature_rate(video, 25, 100)  # and back: the last video frame, 19, is at 0.76 s
+    np.testing.assert_allclose(up[:77, 1], 3 * t[:77], atol=1e-9)
+    np.testing.assert_allclose(up[77:], np.broadcast_to(video[-1], up[77:].shape), atol=1e-12)  # held
 
 
 def test_frame_ranges_tile_the_frames_by_phone():

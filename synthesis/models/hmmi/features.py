@@ -30,29 +30,30 @@ def visual_to_feature_rate(visual: np.ndarray, fps: float, n_frames: int) -> np.
 
     Parameters
     ----------
-    visual : np.ndarray [shape=(video frames, dims)]; frame ``k`` covers ``[k/fps, (k+1)/fps)`` s
+    visual : np.ndarray [shape=(video frames, dims)]; frame ``k`` shows time ``k / fps`` s (the corpus's
+        one convention, as the SW-DNN's windows and the MFCC frames at ``i / 100`` s)
     fps : float > 0, Hz
     n_frames : int, feature frames wanted; frame ``i`` is at ``i / 100`` s
 
     Returns
     -------
-    np.ndarray [shape=(n_frames, dims)], float64; outside the first and last video frame centres the
-    end values are held (no spline extrapolation).
+    np.ndarray [shape=(n_frames, dims)], float64; before the first and after the last video frame's time
+    the end values are held (no spline extrapolation).
     """
     from scipy.interpolate import CubicSpline
 
     visual = np.asarray(visual, dtype=np.float64)
-    centres = (np.arange(len(visual)) + 0.5) / fps
-    t = np.clip(np.arange(n_frames) / FEATURE_RATE, centres[0], centres[-1])
+    times = np.arange(len(visual)) / fps
+    t = np.clip(np.arange(n_frames) / FEATURE_RATE, times[0], times[-1])
     if len(visual) < 2:
         return np.repeat(visual[:1], n_frames, axis=0)
-    return CubicSpline(centres, visual, axis=0)(t)
+    return CubicSpline(times, visual, axis=0)(t)
 
 
 def feature_rate_to_video(v: np.ndarray, fps: float, n_out: int) -> np.ndarray:
-    """Resample (frames at 100 Hz, dims) to ``n_out`` video frames, sampled at the frame centres."""
+    """Resample (frames at 100 Hz, dims) to ``n_out`` video frames; frame ``k`` is sampled at ``k / fps`` s."""
     t_in = np.arange(len(v)) / FEATURE_RATE
-    t_out = (np.arange(n_out) + 0.5) / fps
+    t_out = np.arange(n_out) / fps
     return np.stack([np.interp(t_out, t_in, v[:, j]) for j in range(v.shape[1])], axis=1)
 
 
