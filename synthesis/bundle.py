@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .corpus import Corpus
-from .media import atomic_path
+from synthesis.corpus import Corpus
+from synthesis.media import atomic_path
 
 REAL_CONDITION = "GT"
 BUNDLE_FORMAT = 1  # 2 when the bundle has catch trials
@@ -81,7 +81,7 @@ def estimate_lag(audio: np.ndarray, rate: int, opening: np.ndarray, fps: float) 
     recovers 0, +-100, 200 and 500 ms within 35 ms in all but one of 60 cases; a dB envelope or one
     z-scoring for all lags let the clips' silent ends pull the estimate towards 0.)
     """
-    from .media import mono
+    from synthesis.media import mono
 
     audio = mono(audio).astype(np.float64)
     hop, win = int(round(ENVELOPE_HOP_S * rate)), int(round(0.02 * rate))
@@ -154,7 +154,7 @@ _AAM = None
 
 def _init_worker(aam_path: str) -> None:
     global _AAM
-    from .aam import AAM
+    from synthesis.features.aam import AAM
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _AAM = AAM.load(aam_path)
@@ -166,8 +166,8 @@ def _render_job(job: tuple[str, str, str, int]) -> str:
     Parameters are rendered by the AAM; a video (a recording, for a catch clip) is re-encoded as is, so
     that every clip has the same encoder settings.
     """
-    from .media import read_audio, read_video_frames, write_mp4
-    from .render import render_clip
+    from synthesis.media import read_audio, read_video_frames, write_mp4
+    from synthesis.render import render_clip
 
     source, audio_path, out_path, fps = job
     audio, rate = read_audio(audio_path)
@@ -191,9 +191,9 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
     """
     from tqdm import tqdm
 
-    from .aam import AAM
-    from .media import write_wav
-    from .models import load_models_for
+    from synthesis.features.aam import AAM
+    from synthesis.media import write_wav
+    from synthesis.models import load_models_for
 
     out = Path(out)
     sync_path = sync_report_path(out)
@@ -300,7 +300,7 @@ def write_sync_report(path: Path, report: list[dict]) -> None:
 
 
 def cmd_bundle(args) -> int:
-    from .models import parse_named_models
+    from synthesis.models import parse_named_models
 
     out = Path(args.out)
     manifest = make_bundle(Corpus(args.corpus), parse_named_models(args.model), out, sentences=args.sentences,

@@ -1,6 +1,6 @@
 """``python -m synthesis corpus check DIR``: every way a folder breaks the corpus format, with file and reason.
 
-What is checked (see :mod:`synthesis.corpus` and the README's "Corpus format"):
+What is checked (see :mod:`synthesis.corpus` and docs/corpus.md):
 
 - ``corpus.json``: present, valid JSON, with ``fps``, ``audio_rate``, ``landmark_names`` and a ``split``
   of ``train``/``val``/``test`` lists; no utterance id twice; every id names an utterance folder;
@@ -21,9 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .corpus import SPLITS, CorpusError, read_lab
-from .media import MediaError, frame_count, probe_mp4, read_audio
-from .phonetics import PHONE_SET
+from synthesis.corpus import PHONE_SET, SPLITS, CorpusError, read_lab
+from synthesis.media import MediaError, frame_count, probe_mp4, read_audio
 
 REQUIRED_FILES = ("audio.wav", "video.mp4", "landmarks.npy", "phones.lab", "text.txt")
 DEMO_FILES = ("articulators.npz",)
