@@ -8,7 +8,8 @@ encoder, as in the paper, so that only the motion differs between them.
 shifted half a second against the face, by padding and trimming samples so that both streams still
 start and end together; or the face frozen while the sound plays), answer "Synthesised", and for a
 recorded (imported) corpus also the raw recording, answer "Real". Every clip's audio-visual lag is
-estimated from its parameters and sound (:func:`estimate_lag`) and written to ``SET.sync.csv`` beside
+estimated (the sound against the ground truth's mouth, :func:`estimate_lag`, less the clip's mouth's lag
+behind the ground truth's, :func:`motion_lag`) and written to ``SET.sync.csv`` beside
 the zip; an ordinary clip beyond the ITU-R BT.1359 detectability thresholds refuses the bundle unless
 ``allow_offsets``.
 """
@@ -74,37 +75,52 @@ def estimate_lag(audio: np.ndarray, rate: int, opening: np.ndarray, fps: float) 
     (lag_ms, correlation) : lag_ms > 0 when the sound comes after the mouth (late), < 0 when early; the
     correlation at the peak. (nan, nan) when the mouth does not move or the clip is silent.
 
-    Both signals are put on a 5 ms grid: the envelope is the RMS of the sound over 20 ms windows, the
-    opening is linearly interpolated. For each lag of +-0.75 s the Pearson correlation of their overlap
-    is taken; the peak is refined by a parabola through its neighbours. (Measured on the demo talker's
-    sentences with their sound shifted by known amounts: a linear envelope with a correlation per lag
-    recovers 0, +-100, 200 and 500 ms within 35 ms in all but one of 60 cases; a dB envelope or one
-    z-scoring for all lags let the clips' silent ends pull the estimate towards 0.)
+    The envelope is the RMS of the sound over 20 ms windows every 5 ms; the opening is linearly
+    interpolated onto the same grid (:func:`signal_lag`). (Measured on the demo talker's sentences with
+    their sound shifted by known amounts: a linear envelope with a correlation per lag recovers 0, +-100,
+    200 and 500 ms within 35 ms in all but one of 60 cases; a dB envelope or one z-scoring for all lags
+    let the clips' silent ends pull the estimate towards 0.)
     """
     from synthesis.media import mono
 
     audio = mono(audio).astype(np.float64)
     hop, win = int(round(ENVELOPE_HOP_S * rate)), int(round(0.02 * rate))
     n = (len(audio) - win) // hop + 1
-    if n < 10 or np.ptp(opening) < 1e-6:
+    if n < 10:
         return float("nan"), float("nan")
     frames = np.lib.stride_tricks.sliding_window_view(audio, win)[::hop][:n]
     envelope = np.sqrt(np.mean(frames ** 2, axis=1))
-    if envelope.std() < 1e-9:
-        return float("nan"), float("nan")
     t = (np.arange(n) * hop + win / 2) / rate  # s, window centres
-    lips = np.interp(t, np.arange(len(opening)) / fps, opening)
+    return signal_lag(envelope, np.interp(t, np.arange(len(opening)) / fps, opening))
+
+
+def motion_lag(opening: np.ndarray, reference: np.ndarray, fps: float) -> tuple[float, float]:
+    """How much later the mouth ``opening`` moves than ``reference`` (both (frames,) at ``fps``), ms, and
+    the correlation at the peak: :func:`signal_lag` on a 5 ms grid."""
+    t = np.arange(0, len(reference) / fps, ENVELOPE_HOP_S)
+    frames = np.arange(len(reference)) / fps
+    return signal_lag(np.interp(t, np.arange(len(opening)) / fps, opening), np.interp(t, frames, reference))
+
+
+def signal_lag(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """The lag D (ms) that best fits x(t) = y(t - D), both on the 5 ms grid, and the correlation there.
+
+    For each lag of +-0.75 s the Pearson correlation of the overlap; the peak refined by a parabola
+    through its neighbours. (nan, nan) when either signal is constant.
+    """
+    n = min(len(x), len(y))
+    x, y = np.asarray(x[:n], np.float64), np.asarray(y[:n], np.float64)
+    if n < 10 or x.std() < 1e-9 or y.std() < 1e-9:
+        return float("nan"), float("nan")
     max_lag = min(int(MAX_LAG_S / ENVELOPE_HOP_S), n // 2)
     lags = np.arange(-max_lag, max_lag + 1)
 
-    def pearson(x, y):
-        x, y = x - x.mean(), y - y.mean()
-        den = np.sqrt((x @ x) * (y @ y))
-        return float(x @ y / den) if den > 0 else -1.0
+    def pearson(a, b):
+        a, b = a - a.mean(), b - b.mean()
+        den = np.sqrt((a @ a) * (b @ b))
+        return float(a @ b / den) if den > 0 else -1.0
 
-    # corr(envelope[t], lips[t - lag]): a sound delayed by D peaks at lag = +D
-    corr = np.array([pearson(envelope[k:], lips[: n - k]) if k >= 0 else pearson(envelope[: n + k], lips[-k:])
-                     for k in lags])
+    corr = np.array([pearson(x[k:], y[: n - k]) if k >= 0 else pearson(x[: n + k], y[-k:]) for k in lags])
     i = int(np.argmax(corr))
     shift = 0.0
     if 0 < i < len(corr) - 1:
@@ -178,7 +194,8 @@ def _render_job(job: tuple[str, str, str, int]) -> str:
     return out_path
 
 
-SYNC_COLUMNS = ["clip", "sentence", "condition", "lag_ms", "correlation", "verdict", "checked"]
+SYNC_COLUMNS = ["clip", "sentence", "condition", "lag_ms", "sound_vs_gt_ms", "motion_vs_gt_ms", "correlation",
+                "verdict", "checked"]
 
 
 def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Path, *,
@@ -213,13 +230,20 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
         (tmp / "clips").mkdir()
         jobs, report = [], []
 
-        def add(source, audio, rate, audio_path, clip, sentence, condition, opening, checked=True):
+        def add(source, audio, rate, audio_path, clip, sentence, condition, opening, truth, checked=True):
+            """Queue a clip's render and estimate its sync: the sound's lag behind the ground truth's mouth
+            (``truth``, the recording's own sync; the sound may be a catch clip's shifted one) less the
+            clip's mouth's lag behind the ground truth's, which the motions' correlation measures
+            precisely even for a synthetic mouth that moves too little for the sound to time it."""
             if isinstance(source, np.ndarray):
                 np.save(tmp / f"{Path(clip).stem}.npy", np.asarray(source, dtype=np.float32))
                 source = tmp / f"{Path(clip).stem}.npy"
             jobs.append((str(source), str(audio_path), str(tmp / clip), corpus.fps))
-            lag, r = estimate_lag(audio, rate, opening, corpus.fps)
-            report.append({"clip": clip, "sentence": sentence, "condition": condition, "lag_ms": lag, "correlation": r,
+            sound, _ = estimate_lag(audio, rate, truth, corpus.fps)
+            motion, r = motion_lag(opening, truth, corpus.fps)
+            lag = sound - motion
+            report.append({"clip": clip, "sentence": sentence, "condition": condition, "lag_ms": lag,
+                           "sound_vs_gt_ms": sound, "motion_vs_gt_ms": motion, "correlation": r,
                            "verdict": sync_verdict(lag), "checked": "yes" if checked else "exempt (catch)"})
 
         for utt in tqdm(utts, desc="predict", unit="sentence"):
@@ -227,14 +251,16 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
             params = {REAL_CONDITION: corpus.visual(utt)}
             for name, model in models.items():
                 params[name] = model.predict(audio, rate)
+            truth = inner_lip_opening(aam, params[REAL_CONDITION], names)
             for name, p in params.items():
                 add(p, audio, rate, corpus.path(utt, "audio.wav"), f"clips/{ids[utt]}-{name}.mp4", ids[utt], name,
-                    inner_lip_opening(aam, p, names))
+                    inner_lip_opening(aam, p, names), truth)
         catch_trials = []
         for i, kind in enumerate(catch_kinds(corpus, catch)):
             utt, key = utts[i % len(utts)], f"catch-{i + 1:02d}"
             audio, rate = corpus.audio(utt)
             gt, clip, audio_path = corpus.visual(utt), f"clips/{key}.mp4", corpus.path(utt, "audio.wav")
+            truth = inner_lip_opening(aam, gt, names)
             if kind == "shifted":  # the face of the recording, its sound half a second late
                 audio = shift_sound(audio, rate, CATCH_SHIFT_S)
                 audio_path = tmp / f"{key}.wav"
@@ -245,7 +271,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
                 opening = inner_lip_opening(aam, source, names)
             else:  # the raw recording
                 source, opening = corpus.path(utt, "video.mp4"), landmark_opening(corpus.landmarks(utt), names)
-            add(source, audio, rate, audio_path, clip, key, f"catch ({kind})", opening, checked=False)
+            add(source, audio, rate, audio_path, clip, key, f"catch ({kind})", opening, truth, checked=False)
             catch_trials.append({"id": key, "clip": clip, "answer": "Real" if kind == "recording" else "Synthesised"})
 
         flagged = [r for r in report if r["checked"] == "yes" and r["verdict"] in ("sound early", "sound late")]
@@ -295,8 +321,8 @@ def write_sync_report(path: Path, report: list[dict]) -> None:
         writer = csv.DictWriter(f, SYNC_COLUMNS, lineterminator="\n")
         writer.writeheader()
         for r in report:
-            writer.writerow({**r, "lag_ms": f"{r['lag_ms']:.1f}" if np.isfinite(r["lag_ms"]) else "",
-                             "correlation": f"{r['correlation']:.3f}" if np.isfinite(r["correlation"]) else ""})
+            writer.writerow({k: (f"{v:.3f}" if k == "correlation" else f"{v:.1f}") if isinstance(v, float) and
+                             np.isfinite(v) else "" if isinstance(v, float) else v for k, v in r.items()})
 
 
 def cmd_bundle(args) -> int:

@@ -40,3 +40,13 @@ def test_the_thresholds_are_45_ms_early_and_125_ms_late():
 def test_a_shifted_sound_starts_late_and_ends_with_the_picture():
     audio = np.arange(1, 11, dtype=np.float32)
     assert shift_sound(audio, 10, 0.3).tolist() == [0, 0, 0, 1, 2, 3, 4, 5, 6, 7]
+
+
+def test_a_mouth_moving_later_than_the_truth_has_a_positive_motion_lag():
+    from synthesis.bundle import motion_lag
+
+    _, _, opening, fps = talking(0)
+    later = np.concatenate([np.full(6, opening[0]), opening[:-6]])  # 6 frames = 200 ms late
+    found, r = motion_lag(later, opening, fps)
+    assert found == pytest.approx(200, abs=10) and r > 0.9
+    assert motion_lag(opening, opening, fps) == pytest.approx((0.0, 1.0))
