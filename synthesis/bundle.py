@@ -15,10 +15,12 @@ the zip; an ordinary clip beyond the ITU-R BT.1359 detectability thresholds refu
 """
 from __future__ import annotations
 
+import csv
 import json
 import multiprocessing
 import os
 import random
+import sys
 import tempfile
 import zipfile
 from concurrent.futures import ProcessPoolExecutor
@@ -36,6 +38,9 @@ CATCH_SHIFT_S = 0.5  # the shifted catch clip's sound comes this much after the 
 SOUND_EARLY_MS, SOUND_LATE_MS = 45.0, 125.0
 MAX_LAG_S = 0.75  # the lags searched, either way
 ENVELOPE_HOP_S = 0.005  # the sync estimate's time step
+# a clip's mouth must follow the ground truth's at least this well to be timed against it (the demo's
+# models: 0.67 to 0.88; a 3-epoch SW-DNN, barely off its training mean, lower and at any lag)
+MIN_MOTION_CORRELATION = 0.5
 
 
 class BundleRefused(ValueError):
@@ -96,17 +101,21 @@ def estimate_lag(audio: np.ndarray, rate: int, opening: np.ndarray, fps: float) 
 
 def motion_lag(opening: np.ndarray, reference: np.ndarray, fps: float) -> tuple[float, float]:
     """How much later the mouth ``opening`` moves than ``reference`` (both (frames,) at ``fps``), ms, and
-    the correlation at the peak: :func:`signal_lag` on a 5 ms grid."""
+    the correlation at the peak: :func:`signal_lag` on a 5 ms grid, ``whole=True``: a mouth that barely
+    moves would otherwise match the truth's at some large lag over a short overlap."""
     t = np.arange(0, len(reference) / fps, ENVELOPE_HOP_S)
     frames = np.arange(len(reference)) / fps
-    return signal_lag(np.interp(t, np.arange(len(opening)) / fps, opening), np.interp(t, frames, reference))
+    return signal_lag(np.interp(t, np.arange(len(opening)) / fps, opening), np.interp(t, frames, reference),
+                      whole=True)
 
 
-def signal_lag(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+def signal_lag(x: np.ndarray, y: np.ndarray, *, whole: bool = False) -> tuple[float, float]:
     """The lag D (ms) that best fits x(t) = y(t - D), both on the 5 ms grid, and the correlation there.
 
-    For each lag of +-0.75 s the Pearson correlation of the overlap; the peak refined by a parabola
-    through its neighbours. (nan, nan) when either signal is constant.
+    For each lag of +-0.75 s the Pearson correlation of the overlap, or with ``whole`` the products of the
+    overlap summed over the whole length (means and SDs of the whole signals), which shrinks the
+    correlation of short overlaps; the peak refined by a parabola through its neighbours. (nan, nan)
+    when either signal is constant.
     """
     n = min(len(x), len(y))
     x, y = np.asarray(x[:n], np.float64), np.asarray(y[:n], np.float64)
@@ -115,7 +124,12 @@ def signal_lag(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     max_lag = min(int(MAX_LAG_S / ENVELOPE_HOP_S), n // 2)
     lags = np.arange(-max_lag, max_lag + 1)
 
+    if whole:
+        x, y = (x - x.mean()) / x.std(), (y - y.mean()) / y.std()
+
     def pearson(a, b):
+        if whole:
+            return float(a @ b / n)
         a, b = a - a.mean(), b - b.mean()
         den = np.sqrt((a @ a) * (b @ b))
         return float(a @ b / den) if den > 0 else -1.0
@@ -241,7 +255,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
             jobs.append((str(source), str(audio_path), str(tmp / clip), corpus.fps))
             sound, _ = estimate_lag(audio, rate, truth, corpus.fps)
             motion, r = motion_lag(opening, truth, corpus.fps)
-            lag = sound - motion
+            lag = sound - motion if r >= MIN_MOTION_CORRELATION else float("nan")  # nan: "unknown", not refused
             report.append({"clip": clip, "sentence": sentence, "condition": condition, "lag_ms": lag,
                            "sound_vs_gt_ms": sound, "motion_vs_gt_ms": motion, "correlation": r,
                            "verdict": sync_verdict(lag), "checked": "yes" if checked else "exempt (catch)"})
@@ -314,8 +328,6 @@ def sync_report_path(out: Path) -> Path:
 
 
 def write_sync_report(path: Path, report: list[dict]) -> None:
-    import csv
-
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.DictWriter(f, SYNC_COLUMNS, lineterminator="\n")
@@ -334,6 +346,10 @@ def cmd_bundle(args) -> int:
                            allow_offsets=args.allow_offsets)
     n = len(manifest["sentences"])
     catch = len(manifest.get("catch_trials", []))
+    untimed = [r["clip"] for r in csv.DictReader(open(sync_report_path(out))) if r["checked"] == "yes" and not r["lag_ms"]]
+    if untimed:
+        print(f"warning: {len(untimed)} clip(s) not timed, their mouth following the ground truth's with a "
+              f"correlation under {MIN_MOTION_CORRELATION}: {', '.join(untimed[:5])}", file=sys.stderr)
     print(f"{args.out}: {n} sentences x {len(manifest['conditions'])} conditions "
           f"({', '.join(manifest['conditions'])}) = {n * len(manifest['conditions'])} clips"
           + (f", {catch} catch trials" if catch else "") + f"; A/V sync estimates in {sync_report_path(out)}")
