@@ -17,6 +17,8 @@ with ``python_speech_features``, an independent implementation.
 """
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, fields
 from functools import lru_cache
 from math import gcd
@@ -101,25 +103,128 @@ def n_mfcc_frames(duration_s: float, frontend: FrontEnd = FrontEnd()) -> int:
 
 @lru_cache(maxsize=8)
 def _filterbank(frontend: FrontEnd) -> np.ndarray:
-    """(n_mels, n_fft // 2 + 1) float32 triangles on the HTK mel scale, peak 1."""
+    """(n_fft // 2 + 1, n_mels) float32 triangles on the HTK mel scale, peak 1 (transposed for ``power @ fb``)."""
     import librosa
 
     fb = librosa.filters.mel(sr=frontend.rate, n_fft=frontend.n_fft, n_mels=frontend.n_mels,
                              fmin=frontend.fmin, fmax=frontend.fmax, htk=True, norm=None)
-    return fb.astype(np.float32)
+    return np.ascontiguousarray(fb.T, dtype=np.float32)
 
 
-def resample(samples: np.ndarray, rate: int, target: int) -> np.ndarray:
-    """Polyphase resampling of mono ``samples`` (n,) from ``rate`` to ``target`` Hz (scipy, Kaiser window)."""
+@lru_cache(maxsize=8)
+def _filterbank_bands(frontend: FrontEnd) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]] | None:
+    """The filterbank as at most two banded parts, or None if it is not made of adjacent triangles.
+
+    Every FFT bin lies on the falling edge of one triangle and the rising edge of the next at most, so
+    ``power @ fb`` is the sum over two parts of ``add.reduceat(power * weight, starts)``: each part gives
+    each bin one channel (non-decreasing with the bin) and its weight there; returned per part as
+    (weight (n_bins,), starts (n_channels_hit,), channels (n_channels_hit,)). A sparse product without
+    BLAS, whose threads spin for a small matrix when the machine is busy.
+    """
+    fb = _filterbank(frontend)
+    parts = []
+    for pick in (0, -1):  # the lower channel of each bin, then the upper one where it has two
+        weight = np.zeros(len(fb), np.float32)
+        channel = np.full(len(fb), -1)
+        for k, row in enumerate(fb):
+            nz = np.flatnonzero(row)
+            if len(nz) > 2:
+                return None
+            if len(nz) and (pick == 0 or len(nz) == 2):
+                channel[k], weight[k] = nz[pick], row[nz[pick]]
+        hit = channel >= 0
+        if np.any(np.diff(channel[hit]) < 0):
+            return None
+        channels = np.unique(channel[hit])
+        starts = np.array([np.flatnonzero(channel == c)[0] for c in channels])  # each channel's first bin
+        parts.append((weight, starts, channels))
+    return parts
+
+
+def threads() -> int:
+    """Threads the front end uses: ``OMP_NUM_THREADS`` when set (the rule torch follows too), else every CPU."""
+    try:
+        return max(1, int(os.environ.get("OMP_NUM_THREADS") or os.cpu_count() or 1))
+    except ValueError:
+        return os.cpu_count() or 1
+
+
+@lru_cache(maxsize=1)
+def _pool(workers: int) -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(workers, thread_name_prefix="mfcc")
+
+
+def _parallel(fn, items: list, workers: int) -> list:
+    """``[fn(i) for i in items]`` on ``workers`` threads (numpy and scipy release the GIL in their loops)."""
+    if workers <= 1 or len(items) <= 1:
+        return [fn(i) for i in items]
+    return list(_pool(workers).map(fn, items))
+
+
+@lru_cache(maxsize=8)
+def _resampling_filter(up: int, down: int) -> np.ndarray:
+    """The Kaiser-windowed low-pass that ``resample_poly`` designs for ``up / down`` (its defaults, float32
+    as it makes it for float32 samples), kept so that each call does not redesign its
+    ``20 * max(up, down) + 1`` taps."""
+    from scipy.signal import firwin
+
+    max_rate = max(up, down)
+    return firwin(2 * 10 * max_rate + 1, 1.0 / max_rate, window=("kaiser", 5.0)).astype(np.float32)
+
+
+def resample(samples: np.ndarray, rate: int, target: int, *, workers: int = 1) -> np.ndarray:
+    """Polyphase resampling of mono float32 ``samples`` (n,) from ``rate`` to ``target`` Hz (scipy, Kaiser window).
+
+    With ``workers`` > 1 the signal is cut into pieces that start on the filter's period (``down`` input
+    samples, ``up`` output samples) with the filter's reach of overlap, so every output sample is computed
+    from the same inputs with the same taps as in one piece: the result is the same.
+    """
     if rate == target:
         return samples
     from scipy.signal import resample_poly
 
     g = gcd(int(rate), int(target))
-    return resample_poly(samples, target // g, rate // g).astype(np.float32)
+    up, down = target // g, rate // g
+    h = _resampling_filter(up, down)
+    n_out = -(-len(samples) * up // down)  # ceil, as resample_poly
+    periods = -(-len(samples) // down)
+    piece = -(-periods // max(1, workers)) if len(samples) > 1 << 16 else periods  # in filter periods
+    if workers <= 1 or piece >= periods:
+        return resample_poly(samples, up, down, window=h).astype(np.float32)
+    reach = len(h) // (2 * up) + 2  # input samples the filter sees each side of an output sample's centre
+    margin = -(-reach // down) * down  # rounded up to whole periods, so each piece starts on the period
+
+    def one(k: int) -> np.ndarray:
+        a, b = k * piece * down, min(len(samples), (k + 1) * piece * down)
+        lo, hi = max(0, a - margin), min(len(samples), b + margin)
+        y = resample_poly(samples[lo:hi], up, down, window=h)
+        skip = (a - lo) * up // down
+        return y[skip: skip + (min(n_out, b * up // down) - a * up // down) if b < len(samples) else None]
+
+    return np.concatenate(_parallel(one, list(range(-(-periods // piece))), workers)).astype(np.float32)[:n_out]
 
 
-def mfcc(samples: np.ndarray, rate: int, *, frontend: FrontEnd = FrontEnd()) -> np.ndarray:
+def _mel_energies(frames: np.ndarray, window: np.ndarray, frontend: FrontEnd) -> np.ndarray:
+    """(frames, n_mels) float32 filterbank energies of (frames, L) float32 samples: one batched real FFT."""
+    from scipy.fft import rfft
+
+    spec = rfft(frames * window, n=frontend.n_fft, axis=1)  # (frames, n_fft/2+1) complex64
+    v = spec.view(np.float32)  # real and imaginary parts side by side
+    np.multiply(v, v, out=v)
+    power = v[:, 0::2] + v[:, 1::2]  # |X|^2, (frames, n_fft/2+1)
+    bands = _filterbank_bands(frontend)
+    if bands is None:
+        return power @ _filterbank(frontend)
+    energies = np.zeros((len(frames), frontend.n_mels), np.float32)
+    for weight, starts, channels in bands:
+        energies[:, channels] += np.add.reduceat(power * weight, starts, axis=1)
+    return energies
+
+
+BLOCK_FRAMES = 128  # frames per FFT batch: its spectra (1 MB at 2048 points) stay in a core's cache
+
+
+def mfcc(samples: np.ndarray, rate: int, *, frontend: FrontEnd = FrontEnd(), workers: int | None = None) -> np.ndarray:
     """Mel-frequency cepstral coefficients of a recording.
 
     Parameters
@@ -130,6 +235,8 @@ def mfcc(samples: np.ndarray, rate: int, *, frontend: FrontEnd = FrontEnd()) -> 
         Sample rate of ``samples``; any rate, resampled to ``frontend.rate``.
     frontend : FrontEnd
         The analysis settings.
+    workers : int >= 1, optional
+        Threads; :func:`threads` when None. The result does not depend on it.
 
     Returns
     -------
@@ -143,10 +250,13 @@ def mfcc(samples: np.ndarray, rate: int, *, frontend: FrontEnd = FrontEnd()) -> 
         raise FrontEndError(f"audio must be (samples,) or (samples, channels), got shape {samples.shape}")
     if not rate or rate <= 0:
         raise FrontEndError(f"rate={rate!r} must be positive")
+    workers = threads() if workers is None else int(workers)
+    if workers < 1:
+        raise FrontEndError(f"workers={workers} must be at least 1")
     n_frames = n_mfcc_frames(len(samples) / rate, frontend)
-    x = resample(mono(samples).astype(np.float32), int(rate), frontend.rate)
+    x = resample(mono(samples).astype(np.float32), int(rate), frontend.rate, workers=workers)
     if frontend.preemphasis:
-        x = np.concatenate([x[:1], x[1:] - frontend.preemphasis * x[:-1]])
+        x = np.concatenate([x[:1], x[1:] - np.float32(frontend.preemphasis) * x[:-1]])
     # Zero-pad so frame i (starting at i * hop in the padded signal) is centred at i * hop in the original.
     L, hop = frontend.frame_len, frontend.hop
     need = (n_frames - 1) * hop + L if n_frames else 0
@@ -154,8 +264,9 @@ def mfcc(samples: np.ndarray, rate: int, *, frontend: FrontEnd = FrontEnd()) -> 
     padded[L // 2 : L // 2 + len(x)] = x
     frames = np.lib.stride_tricks.sliding_window_view(padded, L)[::hop][:n_frames]  # (frames, L)
     window = np.hamming(L).astype(np.float32)
-    power = np.abs(np.fft.rfft(frames * window, n=frontend.n_fft, axis=1)) ** 2  # (frames, n_fft/2+1)
-    energies = power.astype(np.float32) @ _filterbank(frontend).T  # (frames, n_mels)
+    blocks = [(i, min(i + BLOCK_FRAMES, n_frames)) for i in range(0, n_frames, BLOCK_FRAMES)]
+    energies = np.concatenate(_parallel(lambda ab: _mel_energies(frames[ab[0]:ab[1]], window, frontend),
+                                        blocks, workers)) if blocks else np.zeros((0, frontend.n_mels), np.float32)
     log_e = np.log(np.maximum(energies, frontend.log_floor))
     from scipy.fft import dct
 

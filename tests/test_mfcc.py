@@ -88,3 +88,16 @@ def test_settings_round_trip_and_bad_values_are_refused():
         FrontEnd.from_dict({"rate": 16000, "bogus": 1})
     with pytest.raises(FrontEndError, match="mono or stereo, got 6 channels"):
         mfcc(np.zeros((1000, 6), np.float32), 16000)
+
+
+def test_threads_do_not_change_the_features():
+    # Longer than one resampling piece (65,536 samples), so the signal is cut and the FFT batches split.
+    from scipy.signal import resample_poly
+
+    from synthesis.audio_features import resample
+
+    x = speech_like(4.0, 44100, seed=3)
+    assert np.array_equal(resample(x, 44100, 16000, workers=3), resample_poly(x, 160, 441))
+    assert np.array_equal(mfcc(x, 44100, workers=1), mfcc(x, 44100, workers=3))
+    with pytest.raises(FrontEndError, match="workers=0 must be at least 1"):
+        mfcc(x, 44100, workers=0)
