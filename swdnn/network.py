@@ -109,7 +109,7 @@ class Normaliser:
         return cls(**{k: np.asarray(v, dtype=np.float32) for k, v in d.items()})
 
 
-@torch.no_grad()
+@torch.inference_mode()
 def predict_windows(net: SWDNN, inputs: np.ndarray, *, batch_size: int = 4096) -> np.ndarray:
     """Forward passes in evaluation mode (batch-norm running statistics, no dropout).
 

@@ -135,6 +135,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = _cmd(bsub, "features", "synthesis.features:cmd_bench", "MFCC, AAM encode, render-and-encode speed")
     p.add_argument("corpus", metavar="CORPUS", nargs="?", default=None,
                    help="a corpus with features (default: a small one built in a temporary folder)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="threads of the MFCC front end and the matrix product (default: OMP_NUM_THREADS, else every CPU)")
     p = _cmd(bsub, "swdnn", "synthesis.swdnn_model:cmd_bench", "SW-DNN prediction (batched, streaming) and training speed")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's, from OMP_NUM_THREADS)")
     p = _cmd(bsub, "hmmi", "synthesis.hmmi:cmd_bench",

@@ -241,7 +241,39 @@ def mfcc_agreement(recordings, frontend: FrontEnd = FrontEnd()) -> np.ndarray | 
     return np.array([np.corrcoef(a[:, k], b[:, k])[0, 1] for k in range(a.shape[1])])
 
 
-def bench(corpus: Corpus, *, utterances: int = 8) -> dict:
+def mfcc_speed(audio: list[tuple[np.ndarray, int]], *, rates=(16000, 44100, 48000), seconds: float = 60.0,
+               threads: int | None = None, repeat: int = 3) -> list[dict]:
+    """The MFCC front end's speed at each of ``rates``: ``audio`` ((samples, rate) pairs) joined and repeated
+    to ``seconds``, resampled to each rate beforehand (not timed), then :func:`mfcc` on it, best of
+    ``repeat``, right after a matrix product timed the same way (:func:`synthesis.swdnn_model.matmul_flops`).
+
+    Returns per rate: ``rate``, ``x_realtime`` (seconds of audio per wall second), ``x_realtime_per_cpu_s``
+    (per CPU second, all threads), ``matmul`` (FLOP/s), ``threads``.
+    """
+    from .audio_features import resample, threads as default_threads
+    from .media import mono
+    from .swdnn_model import matmul_flops
+
+    threads = threads or default_threads()
+    rate0 = audio[0][1]
+    joined = np.concatenate([resample(mono(a).astype(np.float32), r, rate0) for a, r in audio])
+    joined = np.tile(joined, int(np.ceil(seconds * rate0 / len(joined))))[: int(seconds * rate0)]
+    rows = []
+    for rate in rates:
+        x = resample(joined, rate0, rate)
+        mfcc(x[:rate], rate, workers=threads)  # warm-up: imports, the filterbank and resampler caches
+        mm = matmul_flops()
+        wall = cpu = float("inf")
+        for _ in range(repeat):
+            t, c = time.perf_counter(), time.process_time()
+            mfcc(x, rate, workers=threads)
+            wall, cpu = min(wall, time.perf_counter() - t), min(cpu, time.process_time() - c)
+        rows.append({"rate": rate, "x_realtime": seconds / wall, "x_realtime_per_cpu_s": seconds / cpu, "matmul": mm,
+                     "threads": threads})
+    return rows
+
+
+def bench(corpus: Corpus, *, utterances: int = 8, threads: int | None = None) -> dict:
     """Speeds on up to ``utterances`` test (then train) utterances: seconds of media per second of wall time."""
     from .render import render_clip
 
@@ -249,11 +281,7 @@ def bench(corpus: Corpus, *, utterances: int = 8) -> dict:
     utts = (corpus.ids("test") + corpus.ids("val") + corpus.ids("train"))[:utterances]
     audio = [corpus.audio(u) for u in utts]
     audio_s = sum(len(a) / r for a, r in audio)
-    mfcc(audio[0][0][:4000], audio[0][1])  # warm up: imports, the filterbank cache
-    t, c = time.perf_counter(), time.process_time()
-    for a, r in audio:
-        mfcc(a, r)
-    mfcc_s, mfcc_cpu = time.perf_counter() - t, time.process_time() - c
+    mfcc_rows = mfcc_speed(audio, threads=threads)
 
     videos = [read_video_frames(corpus.path(u, "video.mp4")) for u in utts]
     lms = [corpus.landmarks(u) for u in utts]
@@ -275,7 +303,7 @@ def bench(corpus: Corpus, *, utterances: int = 8) -> dict:
     return {"mfcc_agreement_min": None if agreement is None else float(agreement.min()),
             "mfcc_agreement_worst_coefficient": None if agreement is None else int(agreement.argmin()),
             "utterances": len(utts), "audio_s": audio_s, "frames": frames, "load_average": os.getloadavg()[0],
-            "mfcc_x_realtime": audio_s / mfcc_s, "mfcc_x_realtime_per_cpu_s": audio_s / mfcc_cpu,
+            "mfcc": mfcc_rows,
             "encode_fps": frames / encode_s, "encode_x_realtime": frames / fps / encode_s,
             "encode_fps_per_cpu_s": frames / encode_cpu,
             "render_fps": frames / render_s, "render_x_realtime": frames / fps / render_s,
@@ -283,11 +311,18 @@ def bench(corpus: Corpus, *, utterances: int = 8) -> dict:
 
 
 def cmd_bench(args) -> int:
+    threads = getattr(args, "threads", None)
+    if threads is not None:
+        if threads < 1:
+            raise FeaturesError(f"--threads {threads} must be at least 1")
+        import torch
+
+        torch.set_num_threads(threads)  # the matrix product printed beside the MFCC rows uses as many
     if args.corpus is not None:
         corpus = Corpus(args.corpus)
         if not corpus.aam_path.is_file():
             raise FeaturesError(f"{corpus.aam_path}: missing; run `python -m synthesis features {args.corpus}` first")
-        result = bench(corpus)
+        result = bench(corpus, threads=threads)
     else:
         from .demo_talker import build_corpus, harvard_sentences, select_sentences
 
@@ -296,13 +331,14 @@ def cmd_bench(args) -> int:
             print("building a 6-sentence demo corpus for the benchmark ...", file=sys.stderr)
             build_corpus(root, select_sentences(harvard_sentences()[:6], source="harvard"), seed=0, progress=True)
             extract_features(root, progress=True, check=False)
-            result = bench(Corpus(root))
+            result = bench(Corpus(root), threads=threads)
     r = result
     print(f"{r['utterances']} utterances, {r['audio_s']:.1f} s of audio, {r['frames']} video frames "
           f"(one process; {os.cpu_count()} CPUs, load average {r['load_average']:.1f} while it ran)")
     print("  wall clock; in brackets per CPU second (all threads), which a busy machine does not change")
-    print(f"  MFCC (resample + 40 cepstra)    {r['mfcc_x_realtime']:8.0f} x real time  "
-          f"({r['mfcc_x_realtime_per_cpu_s']:.0f} x per CPU s)")
+    for m in r["mfcc"]:
+        print(f"  MFCC at {m['rate'] / 1000:4.1f} kHz ({m['threads']} threads) {m['x_realtime']:8.0f} x real time  "
+              f"({m['x_realtime_per_cpu_s']:.0f} x per CPU s; matmul {m['matmul'] / 1e9:.0f} GFLOP/s just before)")
     print(f"  AAM encode                      {r['encode_x_realtime']:8.1f} x real time  ({r['encode_fps']:.0f} frames/s; "
           f"{r['encode_fps_per_cpu_s']:.0f} per CPU s)")
     print(f"  render + H.264/AAC encode       {r['render_x_realtime']:8.1f} x real time  ({r['render_fps']:.0f} frames/s; "

@@ -331,6 +331,60 @@ def _timed(fn, *, repeat: int, sync=lambda: None) -> float:
     return best
 
 
+def matmul_flops(device: str = "cpu", *, n: int | None = None) -> float:
+    """FLOP/s of a large float32 matrix product (``n`` x ``n``, 2048 on a CPU), best of 3: the machine's rate
+    at this moment, which a benchmark prints beside its own figures so that they compare across loads."""
+    import torch
+
+    cuda = device.startswith("cuda")
+    n = n or (8192 if cuda else 2048)
+    a, b = torch.randn(n, n, device=device), torch.randn(n, n, device=device)
+    return 2 * n ** 3 / _timed(lambda: a @ b, repeat=3, sync=torch.cuda.synchronize if cuda else (lambda: None))
+
+
+def predict_file_ms_per_frame(model: "SWDNNModel", *, rate: int = 44100, short_s: float = 3.0,
+                              long_s: float = 300.0) -> dict:
+    """``predict`` end to end, an audio file in and parameters out (:func:`synthesis.media.read_audio`
+    then :meth:`SWDNNModel.predict`), per video frame: the difference between a ``long_s`` and a
+    ``short_s`` WAV at ``rate`` Hz, so that start-up (imports, the first call) is left out.
+
+    Returns ms per frame, wall and CPU (all threads), for the whole and its parts (read, MFCC, network).
+    """
+    import tempfile
+
+    from swdnn.network import predict as net_predict
+
+    from .media import read_audio, write_wav
+
+    rng = np.random.default_rng(0)
+    times = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = {}
+        for s in (short_s, long_s):
+            n = int(s * rate)
+            envelope = 0.5 + 0.5 * np.sin(2 * np.pi * 1.7 * np.arange(n) / rate)  # louder and quieter stretches
+            paths[s] = Path(tmp) / f"{s:g}s.wav"
+            write_wav(paths[s], (0.1 * envelope * rng.standard_normal(n)).astype(np.float32), rate)
+        for s in (short_s, short_s, long_s):  # the first call warms up, the second is the short measurement
+            stage, w0, c0 = {}, time.perf_counter(), time.process_time()
+            audio, r = read_audio(paths[s])
+            stage["read"] = (time.perf_counter() - w0, time.process_time() - c0)
+            mf, frames = model.features(audio, r)
+            stage["mfcc"] = (time.perf_counter() - w0, time.process_time() - c0)
+            net_predict(model.net_, model.normaliser_, mf, frames)
+            stage["network"] = (time.perf_counter() - w0, time.process_time() - c0)
+            times[s] = (frames, stage)
+    (n_short, short), (n_long, long) = times[short_s], times[long_s]
+    out, prev = {}, (0.0, 0.0)
+    for name in ("read", "mfcc", "network"):
+        d = [(long[name][i] - short[name][i]) / (n_long - n_short) * 1000 for i in (0, 1)]
+        out[name] = {"ms_wall": d[0] - prev[0], "ms_cpu": d[1] - prev[1]}
+        prev = d
+    out["total"] = {"ms_wall": prev[0], "ms_cpu": prev[1]}
+    out["frames"] = n_long - n_short
+    return out
+
+
 def bench(*, device: str | None = None, visual_dims: int = 47, seconds_of_audio: float = 3.0) -> list[dict]:
     """Speed of the paper's network (3 x 2000, 32 x 25 inputs, 3 x ``visual_dims`` outputs).
 
@@ -351,12 +405,6 @@ def bench(*, device: str | None = None, visual_dims: int = 47, seconds_of_audio:
     device = device or default_device()
     cuda = device.startswith("cuda")
     sync = torch.cuda.synchronize if cuda else (lambda: None)
-    n = 8192 if cuda else 2048
-    a, b = torch.randn(n, n, device=device), torch.randn(n, n, device=device)
-
-    def matmul_flops() -> float:
-        return 2 * n ** 3 / _timed(lambda: a @ b, repeat=3, sync=sync)
-
     rows = []
 
     def row(what: str, seconds: float, flops_each: float, **extra) -> None:
@@ -370,10 +418,10 @@ def bench(*, device: str | None = None, visual_dims: int = 47, seconds_of_audio:
         x = torch.randn(batch, cfg.n_inputs, device=device)
 
         def forward():
-            with torch.no_grad():
+            with torch.inference_mode():
                 net(x)
 
-        mm = matmul_flops()
+        mm = matmul_flops(device)
         row(f"predict, batch {batch}", _timed(forward, repeat=5 if batch > 1 else 50, sync=sync) / batch, f,
             matmul=mm)
 
@@ -400,6 +448,14 @@ def bench(*, device: str | None = None, visual_dims: int = 47, seconds_of_audio:
         matmul=mm, note=f"latency = look-ahead {stream.lookahead_ms():.0f} ms + chunk 10 ms + compute "
                         f"{1000 * np.median(chunk_s):.1f} ms median, {1000 * max(chunk_s):.1f} ms worst per chunk")
 
+    # End to end on the CPU, as `python -m synthesis predict` runs: a 44.1 kHz WAV in, parameters out.
+    mm = matmul_flops()
+    e2e = predict_file_ms_per_frame(model)
+    parts = ", ".join(f"{k} {e2e[k]['ms_wall']:.3f}" for k in ("read", "mfcc", "network"))
+    row("predict end to end, 44.1 kHz file (CPU)", e2e["total"]["ms_wall"] / 1000, f, matmul=mm,
+        note=f"per video frame: {parts} ms; {e2e['total']['ms_cpu']:.3f} ms CPU (all threads); "
+             f"300 s minus 3 s of audio", end_to_end=e2e)
+
     # Training: the training loop's own epoch function on synthetic frames; 3 x the forward FLOPs.
     samples = 16384 if cuda else 768  # a few dozen steps: enough for a rate, short on a loaded machine
     audio_t = torch.randn(samples + cfg.audio_window, cfg.n_mfcc, device=device)
@@ -410,7 +466,7 @@ def bench(*, device: str | None = None, visual_dims: int = 47, seconds_of_audio:
     for batch in (128, 256):
         netw = SWDNN(cfg).to(device)
         opt = sgd(netw, lr=1e-4, momentum=0.9)
-        mm = matmul_flops()
+        mm = matmul_flops(device)
         t = _timed(lambda: train_epoch(netw, opt, audio_t, visual_t, ai, vi, order, batch), repeat=2,
                    sync=sync) / samples
         row(f"train, batch {batch}", t, 3 * f, matmul=mm, note=f"{1 / t:,.0f} samples/s")
@@ -433,11 +489,11 @@ def cmd_bench(args) -> int:
     print(f"{'':44s} {'ms':>8s} {'GFLOP/s':>8s} {'matmul':>8s} {'ratio':>6s}")
     for r in rows:
         extra = f"  {r['note']}" if "note" in r else ""
-        if r["what"].startswith("predict"):
+        if r["what"].startswith("predict, batch"):
             extra += f"  ({r['ms'] / PAPER_MS_PER_PREDICTION:.2f} x the paper's {PAPER_MS_PER_PREDICTION} ms)"
         print(f"{r['what']:44s} {r['ms']:8.4f} {r['flops'] / 1e9:8.1f} {r['matmul'] / 1e9:8.1f} "
               f"{r['ratio']:6.2f}{extra}")
-    print("ms: per prediction (predict, stream) or per training sample (train). matmul: GFLOP/s of a large "
+    print("ms: per prediction, i.e. per video frame (predict, stream, end to end) or per training sample (train). matmul: GFLOP/s of a large "
           "float32 matrix product timed just before each row; ratio = GFLOP/s / matmul. Training counts 3 x "
           "the forward FLOPs.")
     return 0

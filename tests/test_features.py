@@ -90,5 +90,7 @@ def test_it_refuses_a_corpus_that_corpus_check_fails(tiny_corpus, tmp_path, caps
 def test_bench_reports_speeds_as_multiples_of_real_time(tiny_features):
     r = bench(Corpus(tiny_features), utterances=2)
     assert r["utterances"] == 2 and r["frames"] > 0
-    for key in ("mfcc_x_realtime", "encode_x_realtime", "render_x_realtime"):
+    for key in ("encode_x_realtime", "render_x_realtime"):
         assert r[key] > 0
+    assert [m["rate"] for m in r["mfcc"]] == [16000, 44100, 48000]
+    assert all(m["x_realtime"] > 0 and m["matmul"] > 0 for m in r["mfcc"])
