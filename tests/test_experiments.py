@@ -7,7 +7,7 @@ import pytest
 
 from swdnn.network import SWDNNConfig
 from synthesis.corpus import Corpus, Phone, write_lab
-from synthesis.experiments import (SEARCH_SPACE, ExperimentError, _load, experiment_mfcc, experiment_search,
+from synthesis.objective.experiments import (SEARCH_SPACE, ExperimentError, _load, experiment_mfcc, experiment_search,
                                    experiment_windows, mean_baseline, raw_validation_mse, search_trials, window_cells)
 
 SMALL = SWDNNConfig(hidden=16, layers=1, dropout=0.0)
@@ -111,7 +111,10 @@ def test_search_trials_are_drawn_from_the_papers_ranges_and_ranked(tmp_path, mon
                                base=SWDNNConfig(audio_window=24, n_mfcc=40, hidden=16, layers=1))
     assert [r["val_mse"] for r in ranked] == sorted(r["val_mse"] for r in ranked)
     assert {r["trial"] for r in ranked} == {1, 2}
-    assert (tmp_path / "s" / "ranked.csv").is_file() and (tmp_path / "s" / "search.png").is_file()
+    assert (tmp_path / "s" / "search.png").is_file()
+    table = list(csv.DictReader((tmp_path / "s" / "ranked.csv").open()))
+    assert [r["rank"] for r in table] == ["1", "2"]
+    assert [float(r["val_mse"]) for r in table] == [r["val_mse"] for r in ranked]
 
 
 def test_a_corpus_without_features_is_refused_with_the_file(tmp_path):

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from synthesis.audio_features import FrontEnd, FrontEndError, mfcc, n_mfcc_frames
+from synthesis.features.mfcc import FrontEnd, FrontEndError, mfcc, n_mfcc_frames
 
 
 def speech_like(duration_s: float = 3.0, rate: int = 16000, seed: int = 0) -> np.ndarray:
@@ -94,7 +94,7 @@ def test_threads_do_not_change_the_features():
     # Longer than one resampling piece (65,536 samples), so the signal is cut and the FFT batches split.
     from scipy.signal import resample_poly
 
-    from synthesis.audio_features import resample
+    from synthesis.features.mfcc import resample
 
     x = speech_like(4.0, 44100, seed=3)
     assert np.array_equal(resample(x, 44100, 16000, workers=3), resample_poly(x, 160, 441))

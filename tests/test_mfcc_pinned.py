@@ -16,7 +16,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_mfcc import speech_like  # noqa: E402
 
-from synthesis.audio_features import mfcc  # noqa: E402
+from synthesis.features.mfcc import mfcc  # noqa: E402
 
 PINNED = Path(__file__).parent / "data" / "mfcc_pinned.npz"
 RATES = (16000, 44100, 48000)

@@ -7,7 +7,6 @@ computed in 47 dimensional visual feature space"). Models are read through the s
 """
 from __future__ import annotations
 
-import csv
 import html
 import itertools
 import json
@@ -18,9 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
-from .corpus import Corpus, Phone, speech_span
-from .media import atomic_path
+from synthesis.corpus import Corpus, Phone, speech_span
+from synthesis.media import atomic_path
 
 #: The paper's Table 2 (KB-2k corpus), for comparison.
 PAPER_TABLE2 = {"SW-DNN": {"mse": 59.2, "cc": 0.83}, "HMMI": {"mse": 88.9, "cc": 0.74}}
@@ -343,8 +343,8 @@ def side_by_side(corpus: Corpus, s: Sentence, conditions: list[str], out_path: P
     """One clip, GT | model | model ..., each panel labelled, with the sentence's own audio."""
     import cv2
 
-    from .aam import AAM
-    from .media import write_mp4
+    from synthesis.features.aam import AAM
+    from synthesis.media import write_mp4
 
     aam = AAM.load(corpus.aam_path)
     audio, rate = corpus.audio(s.utt)
@@ -370,13 +370,14 @@ def _fmt(x, digits=2) -> str:
     return "n/a" if x is None or not np.isfinite(x) else f"{x:.{digits}f}"
 
 
-def write_table2_csv(rows: list[dict], path: Path) -> None:
-    keys = ["condition", "sentences", "mse", "mse_se", "cc", "cc_se", "cc_flat", "delta", "change_error",
-            "paper_mse", "paper_cc"]
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
+TABLE2_COLUMNS = ["condition", "sentences", "mse", "mse_se", "cc", "cc_se", "cc_flat", "delta", "change_error",
+                  "paper_mse", "paper_cc"]
+
+
+def write_csv(table: pd.DataFrame, path: Path) -> None:
+    """RFC 4180 CSV (CRLF line ends), a missing value as ``nan``, as the files have always been."""
+    with atomic_path(path) as tmp:
+        table.to_csv(tmp, index=False, na_rep="nan", lineterminator="\r\n")
 
 
 def table2_markdown(rows: list[dict], gt_delta: float) -> str:
@@ -447,7 +448,7 @@ def markdown_to_html(md: str, title: str) -> str:
 def evaluate(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Path, *,
              framewise: str | None = None, command: str = "") -> dict:
     """Run the whole evaluation; write table2.csv, the figures, the side-by-side clip and report.md/html."""
-    from .models import load_models_for
+    from synthesis.models import load_models_for
 
     t0 = time.time()
     out.mkdir(parents=True, exist_ok=True)
@@ -464,18 +465,15 @@ def evaluate(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Pa
 
     rows = table2(sentences, conditions)
     sig = significance(rows, model_names)
-    write_table2_csv(rows, out / "table2.csv")
+    write_csv(pd.DataFrame(rows, columns=TABLE2_COLUMNS), out / "table2.csv")
 
     # Figure 3 on the test sentence with the most phones, so that there is something to see
     shown = max(sentences, key=lambda s: len(s.phones))
     files = figure3(shown, model_names, corpus.fps, out)
     instances = {n: phone_errors(sentences, n, corpus.fps) for n in model_names}
     phonemes = {n: per_phoneme(instances[n]) for n in model_names}
-    with atomic_path(out / "per_phoneme.csv") as tmp, open(tmp, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["model", "phone", "mse", "se", "frames", "instances"])
-        for n, rws in phonemes.items():
-            w.writerows([n, r["phone"], r["mse"], r["se"], r["frames"], r["instances"]] for r in rws)
+    write_csv(pd.concat([pd.DataFrame(rws).assign(model=n) for n, rws in phonemes.items()])
+              [["model", "phone", "mse", "se", "frames", "instances"]], out / "per_phoneme.csv")
     files += figure4(phonemes, out)
     first = model_names[0]
     f5, r5 = figure5(instances[first], first, out)
@@ -554,7 +552,7 @@ Took {summary['seconds']:.0f} s.
 
 
 def cmd_evaluate(args) -> int:
-    from .models import parse_named_models
+    from synthesis.models import parse_named_models
 
     corpus = Corpus(args.corpus)
     command = "python -m synthesis " + " ".join(shlex.quote(a) for a in sys.argv[1:])
