@@ -110,3 +110,14 @@ def test_predict_command_refuses_a_too_short_file_and_writes_nothing(tmp_path, c
     write_wav(tmp_path / "ok.wav", speechy(0.5, 16000), 16000)
     assert main(["predict", str(tmp_path / "m.pt"), str(tmp_path / "ok.wav"), "--out", str(out)]) == 0
     assert np.load(out).shape == (15, 4)
+
+
+def test_the_end_to_end_timing_counts_the_frames_between_two_files_and_splits_them_by_stage():
+    from synthesis.models.swdnn import predict_file_ms_per_frame
+
+    r = predict_file_ms_per_frame(untrained_model(), short_s=1.0, long_s=3.0)
+    assert r["frames"] == frame_count(3.0, 30) - frame_count(1.0, 30)
+    stages = ("read", "mfcc", "network")
+    assert r["total"]["ms_wall"] == pytest.approx(sum(r[k]["ms_wall"] for k in stages))
+    assert r["total"]["ms_cpu"] == pytest.approx(sum(r[k]["ms_cpu"] for k in stages))
+    assert r["total"]["ms_wall"] > 0

@@ -484,7 +484,8 @@ def cmd_bench(args) -> int:
         torch.set_num_threads(args.threads)
     device = default_device()
     name = torch.cuda.get_device_name() if device.startswith("cuda") else f"{torch.get_num_threads()} threads"
-    print(f"SW-DNN bench on {device} ({name}); the paper: {PAPER_MS_PER_PREDICTION} ms per prediction")
+    print(f"SW-DNN bench on {device} ({name}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs); "
+          f"the paper: {PAPER_MS_PER_PREDICTION} ms per prediction")
     rows = bench(device=device)
     print(f"{'':44s} {'ms':>8s} {'GFLOP/s':>8s} {'matmul':>8s} {'ratio':>6s}")
     for r in rows:
