@@ -14,6 +14,11 @@ video, so 100 MFCC frames always span what 30 video frames span.
 The filterbank is librosa's (``htk=True``, unnormalised triangles of peak 1), the resampler scipy's
 polyphase ``resample_poly`` and the transform scipy's orthonormal DCT-II; the test compares the result
 with ``python_speech_features``, an independent implementation.
+
+Speed (docs/performance.md): float32 real FFTs (``scipy.fft``) in batches of 128 frames that stay in a
+core's cache, spread over a thread pool, the filterbank as a banded sparse product, the resampling
+filter designed once per rate pair; ``tests/test_mfcc_pinned.py`` holds the result within 1e-3 of what
+the float64 ``np.fft`` version gave.
 """
 from __future__ import annotations
 
@@ -208,7 +213,9 @@ def _mel_energies(frames: np.ndarray, window: np.ndarray, frontend: FrontEnd) ->
     """(frames, n_mels) float32 filterbank energies of (frames, L) float32 samples: one batched real FFT."""
     from scipy.fft import rfft
 
-    spec = rfft(frames * window, n=frontend.n_fft, axis=1)  # (frames, n_fft/2+1) complex64
+    padded = np.zeros((len(frames), frontend.n_fft), np.float32)  # the FFT's zero-padding, written once
+    np.multiply(frames, window, out=padded[:, : frames.shape[1]])
+    spec = rfft(padded, axis=1, overwrite_x=True)  # (frames, n_fft/2+1) complex64
     v = spec.view(np.float32)  # real and imaginary parts side by side
     np.multiply(v, v, out=v)
     power = v[:, 0::2] + v[:, 1::2]  # |X|^2, (frames, n_fft/2+1)
