@@ -335,7 +335,7 @@ def cmd_bench(args) -> int:
     r = result
     print(f"{r['utterances']} utterances, {r['audio_s']:.1f} s of audio, {r['frames']} video frames "
           f"(one process; {os.cpu_count()} CPUs, load average {r['load_average']:.1f} while it ran)")
-    print("  wall clock; in brackets per CPU second (all threads), which a busy machine does not change")
+    print("  wall clock; in brackets per CPU second (all threads), which a busy machine changes much less")
     for m in r["mfcc"]:
         print(f"  MFCC at {m['rate'] / 1000:4.1f} kHz ({m['threads']} threads) {m['x_realtime']:8.0f} x real time  "
               f"({m['x_realtime_per_cpu_s']:.0f} x per CPU s; matmul {m['matmul'] / 1e9:.0f} GFLOP/s just before)")
