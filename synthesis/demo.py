@@ -18,10 +18,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-# 100 sentences: a test split of 14 (100/720 of the corpus, as the paper's), built in about 7 minutes on
-# two idle cores (the synthesiser needs about 10 CPU s a sentence), so that the demo serves within 15
-# minutes of a fresh clone; FULL=1 builds all 720 Harvard sentences.
-DEMO_SENTENCES = 100
+# 90 sentences: a test split of 12 (100/720 of the corpus, as the paper's). The synthesiser needs 8 to 11
+# CPU s a sentence, so the corpus takes 6 to 8 of the 15 minutes a fresh clone has to reach a serving
+# study on two idle cores (docs/performance.md); FULL=1 builds all 720 Harvard sentences.
+DEMO_SENTENCES = 90
 DEMO_SWDNN_EPOCHS = 40  # the paper's 200 are capped for the default demo; FULL=1 uses 200
 DEMO_SWDNN_PATIENCE = 5  # the default demo stops after 5 epochs without a better validation MSE
 # The paper's learning rate (1e-4, the `train swdnn` default) leaves a 150-sentence corpus's network at
