@@ -101,3 +101,13 @@ def test_threads_do_not_change_the_features():
     assert np.array_equal(mfcc(x, 44100, workers=1), mfcc(x, 44100, workers=3))
     with pytest.raises(FrontEndError, match="workers=0 must be at least 1"):
         mfcc(x, 44100, workers=0)
+
+
+def test_a_forked_child_computes_features_with_threads_of_its_own():
+    import multiprocessing as mp
+
+    x = speech_like(4.0, 44100, seed=3)
+    want = mfcc(x, 44100, workers=2)  # the parent's thread pool exists now
+    with mp.get_context("fork").Pool(1) as pool:
+        got = pool.apply_async(mfcc, (x, 44100), {"workers": 2}).get(timeout=60)  # hangs without the fix
+    assert np.array_equal(got, want)

@@ -159,6 +159,9 @@ def _pool(workers: int) -> ThreadPoolExecutor:
     return ThreadPoolExecutor(workers, thread_name_prefix="mfcc")
 
 
+os.register_at_fork(after_in_child=_pool.cache_clear)  # a forked child has none of the parent's threads
+
+
 def _parallel(fn, items: list, workers: int) -> list:
     """``[fn(i) for i in items]`` on ``workers`` threads (numpy and scipy release the GIL in their loops)."""
     if workers <= 1 or len(items) <= 1:
