@@ -16,7 +16,9 @@ MAX_BUNDLE_MB         largest sentence-set upload (default 500)
 from __future__ import annotations
 
 import os
+import re
 import secrets
+from datetime import timedelta
 from pathlib import Path
 from urllib.parse import parse_qs, unquote, urlsplit
 
@@ -195,4 +197,72 @@ LOGGING = {
     "disable_existing_loggers": False,
     "handlers": {"console": {"class": "logging.StreamHandler"}},
     "loggers": {"evaluation": {"handlers": ["console"], "level": "INFO"}},
+}
+
+
+# ---- Deployment and security: TLS behind a proxy, login throttling, content security policy -------------
+# (issue 16; docs/deployment.md lists the production environment)
+#
+# SECURE_SSL_REDIRECT             "1": plain-HTTP requests are redirected to HTTPS
+# SECURE_HSTS_SECONDS             Strict-Transport-Security max-age, seconds (default 0: no header)
+# SECURE_HSTS_INCLUDE_SUBDOMAINS  "1": the HSTS header covers subdomains too
+# SECURE_HSTS_PRELOAD             "1": the HSTS header carries "preload"
+# SECURE_PROXY_SSL_HEADER         the header a TLS proxy sets, e.g. X-Forwarded-Proto: a request whose header
+#                                 says "https" is secure (set it only when the proxy always sets or strips it)
+# TRUSTED_PROXY_COUNT             proxies in front that append to X-Forwarded-For (default 0: the client is
+#                                 REMOTE_ADDR); login throttling counts failures per user and client address
+# LOGIN_FAILURE_LIMIT             failed logins for a user from an address before they are refused (default 5)
+# LOGIN_COOLOFF_MINUTES           how long they are refused, correct password included (default 30)
+
+
+def env_proxy_ssl_header(name: str) -> tuple[str, str] | None:
+    """``X-Forwarded-Proto`` -> ``("HTTP_X_FORWARDED_PROTO", "https")``: Django's form of a trusted header."""
+    value = os.environ.get(name, "").strip()
+    if not value:
+        return None
+    if not re.fullmatch(r"[A-Za-z][A-Za-z0-9-]*", value):
+        raise ImproperlyConfigured(f"{name}={value!r} must be a header name such as X-Forwarded-Proto "
+                                   "(letters, digits and hyphens; the value trusted is always https)")
+    return "HTTP_" + value.upper().replace("-", "_"), "https"
+
+
+SECURE_SSL_REDIRECT = env_bool("SECURE_SSL_REDIRECT", False)
+SECURE_HSTS_SECONDS = env_int("SECURE_HSTS_SECONDS", 0)
+SECURE_HSTS_INCLUDE_SUBDOMAINS = env_bool("SECURE_HSTS_INCLUDE_SUBDOMAINS", False)
+SECURE_HSTS_PRELOAD = env_bool("SECURE_HSTS_PRELOAD", False)
+SECURE_PROXY_SSL_HEADER = env_proxy_ssl_header("SECURE_PROXY_SSL_HEADER")
+TRUSTED_PROXY_COUNT = env_int("TRUSTED_PROXY_COUNT", 0)
+
+# django-axes: every authenticate() call (the admin's login form, which the dashboard uses) goes through
+# its backend; failures are counted in the database per (username, client address).
+INSTALLED_APPS += ["axes", "csp"]
+AUTHENTICATION_BACKENDS = ["axes.backends.AxesStandaloneBackend", "django.contrib.auth.backends.ModelBackend"]
+# the policy wraps every response, the lockout page included; axes turns a refused login into that page
+MIDDLEWARE.insert(MIDDLEWARE.index("django.middleware.security.SecurityMiddleware") + 1, "csp.middleware.CSPMiddleware")
+MIDDLEWARE.append("axes.middleware.AxesMiddleware")
+AXES_FAILURE_LIMIT = env_int("LOGIN_FAILURE_LIMIT", 5, minimum=1)
+AXES_COOLOFF_TIME = timedelta(minutes=env_int("LOGIN_COOLOFF_MINUTES", 30, minimum=1))
+AXES_LOCKOUT_PARAMETERS = [["username", "ip_address"]]
+AXES_RESET_ON_SUCCESS = True
+AXES_LOCKOUT_TEMPLATE = "login_locked.html"
+AXES_CLIENT_IP_CALLABLE = "evaluation.security.client_ip"
+AXES_ENABLE_RETRY_AFTER_HEADER = True
+
+# django-csp: the site's own scripts, styles, media and images only; no inline script or style, no
+# plugins, never inside a frame (Django 6 ships the same as django.middleware.csp; this site is on 5.2).
+CONTENT_SECURITY_POLICY = {
+    "DIRECTIVES": {
+        "default-src": ["'self'"],
+        "script-src": ["'self'"],
+        "style-src": ["'self'"],
+        "img-src": ["'self'"],
+        "media-src": ["'self'"],
+        "connect-src": ["'self'"],
+        "font-src": ["'self'"],
+        "object-src": ["'none'"],
+        "frame-src": ["'none'"],
+        "frame-ancestors": ["'none'"],
+        "base-uri": ["'self'"],
+        "form-action": ["'self'"],
+    },
 }

@@ -25,8 +25,7 @@ def staff(client):
 def test_it_is_for_staff_only(client, make_study):
     make_study("private", 1)
     assert client.get("/dashboard/").url.startswith("/admin/login/")
-    get_user_model().objects.create_user("someone", password="pw")
-    client.login(username="someone", password="pw")
+    client.force_login(get_user_model().objects.create_user("someone", password="pw"))
     assert client.get("/dashboard/private/results/responses.csv").status_code == 302
 
 
@@ -91,7 +90,7 @@ def test_deleting_a_participant_on_request_removes_their_data_and_is_logged(staf
 def test_the_admin_covers_every_model(client, monkeypatch):
     monkeypatch.setenv("EXPERIMENTER_PASSWORD", "pw")
     call_command("create_experimenter", "ada")
-    client.login(username="ada", password="pw")
+    assert client.post("/admin/login/", {"username": "ada", "password": "pw"}).status_code == 302
     for model in ("study", "sentenceset", "sentence", "clip", "participant", "trial", "auditentry"):
         assert client.get(f"/admin/study/{model}/").status_code == 200, model
     assert client.get("/admin/auth/user/").status_code == 403

@@ -106,7 +106,7 @@ def trial(request: HttpRequest, slug: str) -> HttpResponse:
     answered, total = selectors.participant_progress(participant)
     return render(request, "study/trial.html", {
         "study": study, "trial": current, "number": current.index + 1, "total": total,
-        "percent": round(100 * answered / total) if total else 0,
+        "answered": answered,
         "clip_url": reverse("study:clip", args=[current.clip.token])})
 
 
