@@ -14,6 +14,8 @@ import sys
 import time
 from pathlib import Path
 
+from browser_wait import wait_until
+
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
         "--no-first-run"]
@@ -39,7 +41,7 @@ def run(url: str, screenshots: Path | None) -> dict:
         page.get_by_role("link", name="Start").click()
         number, total, decoded = 0, None, []
         while True:
-            page.wait_for_function("document.querySelector('#completion-code') || "
+            wait_until(page, "document.querySelector('#completion-code') || "
                                    "/Trial \\d+ of \\d+/.test(document.body.innerText)", timeout=30000)
             if page.query_selector("#completion-code"):
                 break
@@ -49,21 +51,21 @@ def run(url: str, screenshots: Path | None) -> dict:
             synth = page.get_by_role("button", name="Synthesised")
             assert real.is_disabled() and synth.is_disabled(), f"trial {number}: answers enabled before playing"
             page.get_by_role("button", name="Play the video").click()
-            page.wait_for_function("document.getElementById('clip').currentTime > 0", timeout=15000)
-            page.wait_for_function("document.getElementById('clip').ended", timeout=30000)
+            wait_until(page, "document.getElementById('clip').currentTime > 0", timeout=15000)
+            wait_until(page, "document.getElementById('clip').ended", timeout=30000)
             v = page.evaluate("""(() => { const v = document.getElementById('clip');
                 return {t: v.currentTime, d: v.duration, frames: v.webkitDecodedFrameCount,
                         audio: v.webkitAudioDecodedByteCount}; })()""")
             assert v["frames"] > 10 and v["audio"] > 0, f"trial {number}: the clip did not really play: {v}"
             decoded.append(v)
-            page.wait_for_function("!document.querySelector('button.answer').disabled")
+            wait_until(page, "!document.querySelector('button.answer').disabled")
             if number == 2:
                 shot("trial")
             if number % 3 == 0:
                 page.keyboard.press("r" if number % 2 else "s")
             else:
                 (real if number % 2 else synth).click()
-            page.wait_for_function(f"!document.body.innerText.includes('Trial {number} of')", timeout=15000)
+            wait_until(page, f"!document.body.innerText.includes('Trial {number} of')", timeout=15000)
         shot("completion")
         code = page.inner_text("#completion-code")
         browser.close()

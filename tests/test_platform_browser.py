@@ -1,6 +1,8 @@
 """End to end in headless Chromium (Debian's, which decodes H.264): an experimenter uploads a bundle and
 opens the study; a participant consents, presses Play on each clip, which really plays, and can answer
-only after it ended; the experimenter downloads responses.csv. Screenshots of the participant pages at
+only after it ended; the experimenter downloads responses.csv and looks through the admin. Every page
+runs under the site's content security policy, and any violation the browser reports fails the test
+(a page that breaks the policy is shown to be caught). Screenshots of the participant pages at
 desktop and phone size go to $PLATFORM_SCREENSHOTS_DIR when set (docs/ holds the committed ones)."""
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from browser_wait import wait_until
 from platform_helpers import clip_bytes, manifest_for, media_root, write_bundle  # noqa: F401
 
 CHROMIUM = "/usr/bin/chromium"
@@ -37,6 +40,27 @@ def browser():
         b.close()
 
 
+# Chromium fires securitypolicyviolation in the page and logs a console error naming the policy: both are
+# collected, page after page, from the first script on (init scripts run before the page's own).
+WATCH_CSP = """document.addEventListener('securitypolicyviolation', e =>
+    window.cspViolation(`${e.violatedDirective} blocked ${e.blockedURI || 'inline'} at ${e.documentURI}`));"""
+
+
+@pytest.fixture
+def csp_violations():
+    return []
+
+
+def open_page(browser, violations: list[str], **context_options):
+    """A page in a new context whose CSP violations (events and console errors) land in ``violations``."""
+    context = browser.new_context(**context_options)
+    context.expose_binding("cspViolation", lambda source, text: violations.append(text))
+    context.add_init_script(WATCH_CSP)
+    page = context.new_page()
+    page.on("console", lambda msg: violations.append(msg.text) if "Content Security Policy" in msg.text else None)
+    return page
+
+
 def shot(page, name: str, tmp_path: Path):
     path = tmp_path / f"platform-{name}.png"
     page.screenshot(path=str(path), full_page=True)
@@ -51,29 +75,30 @@ def do_trial(page, number: int, total: int, response: str, before_play=None):
     real, synth = page.get_by_role("button", name="Real", exact=True), page.get_by_role("button", name="Synthesised")
     assert real.is_disabled() and synth.is_disabled()
     if before_play:
-        page.wait_for_function("document.getElementById('clip').readyState >= 2")
+        wait_until(page, "document.getElementById('clip').readyState >= 2")
         before_play()
     page.get_by_role("button", name="Play the video").click()
-    page.wait_for_function("document.getElementById('clip').currentTime > 0")
+    wait_until(page, "document.getElementById('clip').currentTime > 0")
     # read the clip's state and the buttons' in one go: on a loaded machine a short clip can end between two calls
     state = page.evaluate("""(() => { const v = document.getElementById('clip');
         return {playing: !v.ended && !v.paused,
                 locked: [...document.querySelectorAll('button.answer')].every(b => b.disabled)}; })()""")
     if state["playing"]:  # still playing: the answers must still be locked
         assert state["locked"]
-    page.wait_for_function("document.getElementById('clip').ended", timeout=15000)
+    wait_until(page, "document.getElementById('clip').ended", timeout=15000)
     video = page.evaluate("""(() => { const v = document.getElementById('clip');
         return {ended: v.ended, t: v.currentTime, d: v.duration, frames: v.webkitDecodedFrameCount,
                 audio: v.webkitAudioDecodedByteCount, w: v.videoWidth}; })()""")
     assert video["ended"] and video["t"] == pytest.approx(video["d"], abs=0.1) and video["d"] > 0.5
     assert video["frames"] > 10 and video["audio"] > 0 and video["w"] == 256  # really decoded, picture and sound
-    page.wait_for_function("!document.querySelector('button.answer').disabled")
+    wait_until(page, "!document.querySelector('button.answer').disabled")
     assert real.is_enabled() and synth.is_enabled()
     return real if response == "real" else synth
 
 
 @pytest.mark.django_db(transaction=True)
-def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live_server, media_root, tmp_path):
+def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live_server, media_root, tmp_path,
+                                                                   csp_violations):
     from django.contrib.auth import get_user_model
 
     from evaluation.study.models import Participant, Trial
@@ -84,7 +109,7 @@ def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live
     bundle = write_bundle(tmp_path / "sentences.zip", manifest, files=files)
 
     # the experimenter: log in, create the study, upload the set, fewer practice trials, open it
-    staff = browser.new_context(viewport=DESKTOP).new_page()
+    staff = open_page(browser, csp_violations, viewport=DESKTOP)
     staff.goto(f"{live_server.url}/dashboard/")
     staff.fill("#id_username", "ada")
     staff.fill("#id_password", "lovelace-1843")
@@ -101,7 +126,7 @@ def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live
     staff.wait_for_selector("text=is now open")
 
     # the participant, on a desktop
-    page = browser.new_context(viewport=DESKTOP).new_page()
+    page = open_page(browser, csp_violations, viewport=DESKTOP)
     page.goto(f"{live_server.url}/s/web/?PROLIFIC_PID=pp001&STUDY_ID=st1&SESSION_ID=se1")
     shot(page, "consent-desktop", tmp_path)
     page.get_by_label("I have read the above and agree to take part.").check()
@@ -124,7 +149,7 @@ def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live
     assert Trial.objects.filter(participant=p, played_to_end=True).count() == total
 
     # a second participant on a phone, answering with the keyboard
-    phone = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True).new_page()
+    phone = open_page(browser, csp_violations, viewport=PHONE, is_mobile=True, has_touch=True)
     phone.goto(f"{live_server.url}/s/web/")
     shot(phone, "consent-phone", tmp_path)
     phone.get_by_label("I have read the above and agree to take part.").check()
@@ -150,3 +175,24 @@ def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live
         ["real" if k % 2 else "synthesised" for k in range(1, total + 1)]
     assert {r["response"] for r in rows if r["participant"] != p.public_id} == {"synthesised"}
     assert all(r["played_to_end"] == "1" and int(r["reaction_time_ms"]) >= 0 for r in rows)
+
+    # the admin's own scripts (filters, the date-time widgets, the related-object pop-ups) under the policy
+    get_user_model().objects.filter(username="ada").update(is_superuser=True)
+    for path in ("/admin/", "/admin/study/study/", f"/admin/study/study/{p.study_id}/change/",
+                 "/admin/study/participant/", "/admin/auth/user/add/"):
+        staff.goto(f"{live_server.url}{path}")
+        staff.wait_for_load_state("networkidle")
+    assert csp_violations == []
+
+
+@pytest.mark.django_db(transaction=True)
+def test_a_page_that_breaks_the_policy_is_caught(browser, live_server, csp_violations):
+    page = open_page(browser, csp_violations)
+    policy = page.request.get(f"{live_server.url}/admin/login/").headers["content-security-policy"]
+    page.route("**/probe/", lambda route: route.fulfill(
+        status=200, headers={"Content-Security-Policy": policy, "Content-Type": "text/html"},
+        body='<p style="color:red">x</p><script>document.title = "ran"</script>'))
+    page.goto(f"{live_server.url}/probe/")
+    page.wait_for_timeout(300)
+    assert page.title() != "ran"
+    assert any("script-src" in v for v in csp_violations) and any("style-src" in v for v in csp_violations)

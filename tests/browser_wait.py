@@ -1,0 +1,19 @@
+"""Waiting on a page's state under a content security policy without 'unsafe-eval'.
+
+Playwright's ``page.wait_for_function`` compiles its predicate inside the page, which the site's policy
+refuses (EvalError); ``page.evaluate`` runs through the DevTools protocol, which the policy leaves alone.
+"""
+from __future__ import annotations
+
+import time
+
+
+def wait_until(page, expression: str, *, timeout: float = 10000, poll: float = 0.05):
+    """Evaluate ``expression`` every ``poll`` s until it is truthy; TimeoutError after ``timeout`` ms."""
+    deadline = time.monotonic() + timeout / 1000
+    while True:
+        if page.evaluate(f"!!({expression})"):
+            return
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"still false after {timeout:.0f} ms: {expression}")
+        time.sleep(poll)
