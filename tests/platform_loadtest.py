@@ -7,6 +7,12 @@ double click would), then the completion page. Afterwards the database must hold
 participants x trials answers, every participant finished: none lost, none duplicated.
 
     .venv/bin/python tests/platform_loadtest.py [--participants 200] [--sentences 20] [--database sqlite postgres]
+                                                [--backup]
+
+With --backup, `manage.py backup` runs once half the answers are in, while the participants go on: the
+answers in the copy must lie between the live counts just before and just after it, and the restored copy
+must hold the rows backup.json counted in the live database at the moment of the copy; after the run a
+second backup is restored into a fresh site, whose responses.csv must equal the live site's, byte for byte.
 
 Not part of the test suite (it takes minutes); its numbers go in the README.
 """
@@ -117,7 +123,65 @@ def manage(env, *args, capture=True) -> str:
     return run.stdout
 
 
-def run_once(database: str, participants: int, sentences: int, workers: int, threads: int) -> dict:
+def answered_now(env: dict) -> int:
+    """Answered trials in the site of ``env`` now, read straight from its database."""
+    query = "SELECT count(*) FROM study_trial WHERE response != ''"
+    if env.get("DATABASE_URL"):
+        import psycopg
+
+        with psycopg.connect(env["DATABASE_URL"].replace("postgres://", "postgresql://", 1)) as c:
+            return c.execute(query).fetchone()[0]
+    import sqlite3
+
+    with sqlite3.connect(Path(env["DATA_DIR"]) / "db.sqlite3", timeout=30) as c:
+        return c.execute(query).fetchone()[0]
+
+
+def backup_during_load(env: dict, people: list, expected: int, out: Path, result: dict) -> None:
+    """Once half the answers are in: the live count, `manage.py backup`, the live count again."""
+    while sum(p.answered for p in people) < expected // 2 and any(p.is_alive() for p in people):
+        time.sleep(0.05)
+    result["answered_before"] = answered_now(env)
+    t0 = time.perf_counter()
+    result["stdout"] = manage(env, "backup", str(out), "-v", "0").strip()
+    result["seconds"] = round(time.perf_counter() - t0, 2)
+    result["answered_after"] = answered_now(env)
+
+
+def restored_site(tmp: Path, env: dict, name: str) -> dict:
+    """A fresh site for a restore: its own DATA_DIR, and for PostgreSQL its own database on the same server."""
+    fresh = {**env, "DATA_DIR": str(tmp / name)}
+    if env.get("DATABASE_URL"):
+        import psycopg
+
+        with psycopg.connect(env["DATABASE_URL"].replace("postgres://", "postgresql://", 1), autocommit=True) as c:
+            c.execute(f'CREATE DATABASE "{name}"')
+        fresh["DATABASE_URL"] = env["DATABASE_URL"].replace("/postgres?", f"/{name}?", 1)
+    return fresh
+
+
+def check_backups(tmp: Path, env: dict, during: dict) -> dict:
+    """Restore the backup taken under load and one taken after it; compare counts and responses.csv."""
+    mid = restored_site(tmp, env, "restored_mid")
+    manage(mid, "restore", str(tmp / "backup-during"), "-v", "0")  # refuses if rows differ from backup.json's
+    taken = json.loads((tmp / "backup-during" / "backup.json").read_text())
+    in_copy = answered_now(mid)
+    manage(env, "backup", str(tmp / "backup-after"), "-v", "0")
+    after = restored_site(tmp, env, "restored_after")
+    manage(after, "restore", str(tmp / "backup-after"), "-v", "0")
+    manage(env, "export_results", "load", "--out", str(tmp / "results-live"))
+    manage(after, "export_results", "load", "--out", str(tmp / "results-restored"))
+    live_csv = (tmp / "results-live" / "responses.csv").read_bytes()
+    same = live_csv == (tmp / "results-restored" / "responses.csv").read_bytes()
+    return {**during, "answered_in_copy": in_copy, "answers_in_backup_json": taken["answers"],
+            "rows_in_backup_json": {t: taken["rows"][t] for t in ("study_participant", "study_trial")},
+            "restored_rows_equal_backup_json": True, "responses_csv_rows": live_csv.count(b"\n") - 1,
+            "restored_responses_csv_identical": same,
+            "ok": same and in_copy == taken["answers"] and during["answered_before"] <= in_copy <= during["answered_after"]}
+
+
+def run_once(database: str, participants: int, sentences: int, workers: int, threads: int,
+             with_backup: bool = False) -> dict:
     from platform_helpers import manifest_for, write_bundle
     from platform_pg import temporary_postgres
 
@@ -147,11 +211,19 @@ def run_once(database: str, participants: int, sentences: int, workers: int, thr
         people = [Participant(port, "load", gate) for _ in range(participants)]
         for p in people:
             p.start()
+        during: dict = {}
+        backup_thread = threading.Thread(target=backup_during_load, daemon=True, args=(
+            env, people, participants * sentences * 3, tmp / "backup-during", during))
         t0 = time.perf_counter()
         gate.set()
+        if with_backup:
+            backup_thread.start()
         for p in people:
             p.join()
         elapsed = time.perf_counter() - t0
+        if with_backup:
+            backup_thread.join()
+            backup = check_backups(tmp, env, during)
         counts = json.loads(manage(env, "shell", "-v", "0", "-c", (
             "import json; from evaluation.study.models import Trial, Participant;"
             "from django.db.models import Count;"
@@ -163,7 +235,7 @@ def run_once(database: str, participants: int, sentences: int, workers: int, thr
                             .strip().splitlines()[-1])
     lat = sorted(x for p in people for x in p.submit_s)
     errors = [p.error for p in people if p.error]
-    return {
+    result = {
         "database": database, "participants": participants, "trials_each": sentences * 3,
         "seconds": round(elapsed, 1), "requests": sum(p.requests for p in people),
         "requests_per_s": round(sum(p.requests for p in people) / elapsed, 1),
@@ -174,6 +246,10 @@ def run_once(database: str, participants: int, sentences: int, workers: int, thr
         "ok": (not errors and counts["participants"] == participants and counts["finished"] == participants
                and counts["answered"] == participants * sentences * 3 and counts["per_participant"] == [sentences * 3]),
     }
+    if with_backup:
+        result["backup"] = backup
+        result["ok"] &= backup["ok"]
+    return result
 
 
 def main() -> int:
@@ -183,10 +259,11 @@ def main() -> int:
     ap.add_argument("--database", nargs="+", default=["sqlite", "postgres"], choices=["sqlite", "postgres"])
     ap.add_argument("--workers", type=int, default=3)
     ap.add_argument("--threads", type=int, default=8)
+    ap.add_argument("--backup", action="store_true", help="take a backup under load, restore it and compare")
     args = ap.parse_args()
     ok = True
     for database in args.database:
-        result = run_once(database, args.participants, args.sentences, args.workers, args.threads)
+        result = run_once(database, args.participants, args.sentences, args.workers, args.threads, args.backup)
         ok &= result["ok"]
         print(json.dumps(result), flush=True)
         print(f"{database}: {result['participants']} participants x {result['trials_each']} trials in "
@@ -194,6 +271,14 @@ def main() -> int:
               f"{result['requests_per_s']} req/s; answers stored {result['db']['answered']} "
               f"(expected {result['participants'] * result['trials_each']}); "
               f"{'OK' if result['ok'] else 'FAILED'}", flush=True)
+        if args.backup:
+            b = result["backup"]
+            print(f"{database}: backup under load in {b['seconds']} s: answers live before {b['answered_before']}, "
+                  f"counted live at the copy {b['answers_in_backup_json']}, in the restored copy {b['answered_in_copy']}, "
+                  f"live after {b['answered_after']}; restored rows equal backup.json's {b['rows_in_backup_json']}; "
+                  f"after the run, restored responses.csv "
+                  f"({b['responses_csv_rows']} rows) {'identical' if b['restored_responses_csv_identical'] else 'DIFFERENT'}",
+                  flush=True)
     return 0 if ok else 1
 
 

@@ -62,7 +62,7 @@ def responses_csv(env: dict, out: Path) -> bytes:
 def test_a_restored_backup_exports_the_same_responses_csv(tmp_path):
     live = study_site(tmp_path, site(tmp_path / "live"))
     taken = manage(live, "backup", str(tmp_path / "backup"))
-    assert "study_trial 18, study_participant 3" in taken.stdout and "6 clips" in taken.stdout
+    assert "study_trial 18, study_participant 3), 18 answers, 6 clips" in taken.stdout
     manifest = json.loads((tmp_path / "backup" / "backup.json").read_text())
     assert len(manifest["clips"]) == 6 and all(len(c["sha256"]) == 64 for c in manifest["clips"])
     assert {c["condition"] for c in manifest["clips"]} == {"GT", "SW-DNN", "HMMI"}
@@ -107,7 +107,7 @@ def test_a_backup_taken_while_participants_answer_is_one_moment_of_the_database(
                 rows = {t: c.execute(f'SELECT count(*) FROM "{t}"').fetchone()[0] for t in manifest["rows"]}
             assert rows == manifest["rows"]  # the copy is the snapshot the rows were counted in
             answered, prefixes = answered_prefixes(copy)
-            assert before <= answered <= after and prefixes, (before, answered, after)
+            assert answered == manifest["answers"] and before <= answered <= after and prefixes, (before, answered, after)
             seen.append(answered)
     finally:
         stop.touch()
@@ -172,7 +172,7 @@ def test_the_copy_is_the_snapshot_the_rows_were_counted_in(tmp_path, monkeypatch
         rows = {"answer": cursor.fetchone()[0]}
         with sqlite3.connect(live) as other:  # a participant's answer, committed during the backup
             other.execute("INSERT INTO answer VALUES (99)")
-        return backup.Snapshot(rows, [])
+        return backup.Snapshot(rows, 0, [])
 
     monkeypatch.setattr(backup, "_snapshot", count_then_someone_answers)
     snapshot = backup._sqlite_copy(live, tmp_path / "copy.sqlite3")

@@ -2,8 +2,8 @@
 
 A backup is a folder::
 
-    backup.json   what it holds: when, the database engine, the rows of every table at the moment of
-                  the copy, the database file's SHA-256, and the clips' manifest (file, bytes, SHA-256,
+    backup.json   what it holds: when, the database engine, the rows of every table and the answered
+                  trials at the moment of the copy, the database file's SHA-256, and the clips' manifest (file, bytes, SHA-256,
                   study, sentence, condition of every clip the copied database names)
     db.sqlite3    SQLite: the copy made by SQLite's online backup API
     db.dump       PostgreSQL: ``pg_dump --format=custom`` of the same snapshot the rows were counted in
@@ -32,7 +32,7 @@ from pathlib import Path
 from django.conf import settings
 from django.db import connections
 
-from .models import Clip, Sentence, Study
+from .models import Clip, Sentence, Study, Trial
 
 FORMAT = 1
 DATABASE_FILES = {"sqlite": "db.sqlite3", "postgresql": "db.dump"}
@@ -47,6 +47,7 @@ class BackupError(Exception):
 @dataclass
 class Snapshot:
     rows: dict[str, int]  # table -> rows at the moment of the copy
+    answers: int  # answered trials at the same moment
     clips: list[dict]  # the clips' manifest
 
 
@@ -78,10 +79,12 @@ def _snapshot(cursor, tables: list[str], quote) -> Snapshot:
     for table in tables:
         cursor.execute(f"SELECT count(*) FROM {quote(table)}")
         rows[table] = cursor.fetchone()[0]
+    cursor.execute(f"SELECT count(*) FROM {quote(Trial._meta.db_table)} WHERE {quote('response')} != ''")
+    answers = cursor.fetchone()[0]
     cursor.execute(_clips_query(quote))
     clips = [{"file": f"clips/{token}.mp4", "bytes": size, "study": slug, "sentence": key, "condition": cond}
              for token, size, slug, key, cond in cursor.fetchall()]
-    return Snapshot(rows, clips)
+    return Snapshot(rows, answers, clips)
 
 
 def _quote(name: str) -> str:
@@ -182,7 +185,7 @@ def backup(out: str | Path, *, alias: str = "default", progress: bool = True) ->
             clip["sha256"] = sha256(work / clip["file"])
         manifest = {"format": FORMAT, "created_at": started.isoformat(timespec="seconds"), "engine": engine,
                     "database": database.name, "database_sha256": sha256(database),
-                    "rows": snapshot.rows, "clips": snapshot.clips}
+                    "rows": snapshot.rows, "answers": snapshot.answers, "clips": snapshot.clips}
         (work / "backup.json").write_text(json.dumps(manifest, indent=1) + "\n")
         os.chmod(work, 0o700)  # the database holds the experimenters' password hashes
         os.rename(work, out)
@@ -274,6 +277,9 @@ def restore(folder: str | Path, *, replace: bool = False, alias: str = "default"
              _pg_environment(connection.settings_dict), "pg_restore")
     now = live_rows(alias)
     differ = {t: (n, now.get(t)) for t, n in manifest["rows"].items() if now.get(t) != n}
+    answers = Trial.objects.using(alias).exclude(response="").count()
+    if answers != manifest["answers"]:
+        differ["answers"] = (manifest["answers"], answers)
     if differ:
         raise BackupError(f"{folder}: restored, but rows differ from backup.json (table: backup, now): {differ}")
     return manifest

@@ -21,4 +21,5 @@ class Command(BaseCommand):
         self.stdout.write(f"backup {out}: {manifest['engine']} database {manifest['database']} at {manifest['created_at']}, "
                           f"{sum(rows.values())} rows in {len(rows)} tables "
                           f"(study_trial {rows.get('study_trial', 0)}, study_participant {rows.get('study_participant', 0)}), "
+                          f"{manifest['answers']} answers, "
                           f"{len(manifest['clips'])} clips")
