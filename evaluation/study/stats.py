@@ -153,3 +153,250 @@ def detection(responses: list[Response], *, real_condition: str, conditions: lis
             h, f = (hk + 0.5) / (hn + 1), (fk + 0.5) / (fn + 1)
             out.append(Detection(participant, synthetic, h, f, z(h) - z(f), -(z(h) + z(f)) / 2))
     return out
+
+
+# ------------------------------------------------------------------------------------------ exclusion
+@dataclass(frozen=True)
+class ExclusionRules:
+    """The study's exclusion settings (see ``Study``): who leaves the analysis, and why."""
+
+    catch_failures: int = 0  # wrong catch answers tolerated
+    straight_lining: bool = True  # exclude the same answer on every analysed trial
+    rushing_rt_ms: int = 150  # answers faster than this after the clip's end are rushed; 0: rule off
+    rushing_share: float = 0.25  # more than this share of rushed answers excludes
+
+
+EXCLUSION_RULES = ("catch failures", "straight-lining", "rushing")
+
+
+def exclusions(responses, rules: ExclusionRules):
+    """Which participants the rules exclude, and why.
+
+    Parameters
+    ----------
+    responses : pandas.DataFrame
+        Answered trials, one row each, with columns ``participant``, ``response``, ``reaction_time_ms``
+        (ms from the clip's end, may be missing), ``familiarisation`` (bool) and ``catch_answer`` (the
+        right response of a catch trial, "" for every other trial). Familiarisation rows are ignored.
+
+    Returns
+    -------
+    pandas.DataFrame indexed by participant (every participant of ``responses``), one bool column per
+    rule of :data:`EXCLUSION_RULES`, ``excluded`` (any of them) and ``exclusion_reason`` (the reasons in
+    words, "; "-separated; "" when kept).
+    """
+    import pandas as pd
+
+    scored = responses[~responses["familiarisation"].astype(bool)]
+    people = pd.Index(responses["participant"].unique(), name="participant")
+    catch = scored[scored["catch_answer"] != ""]
+    analysed = scored[scored["catch_answer"] == ""]
+    wrong = (catch["response"] != catch["catch_answer"]).groupby(catch["participant"]).agg(["sum", "size"])
+    wrong = wrong.reindex(people, fill_value=0)
+    answers = analysed.groupby("participant")["response"].agg(["nunique", "size", "first"]).reindex(people)
+    rt = scored["reaction_time_ms"].astype(float)
+    rushed = (rt < rules.rushing_rt_ms).groupby(scored["participant"]).agg(["sum", "size"]).reindex(people, fill_value=0)
+
+    out = pd.DataFrame(index=people)
+    out["catch failures"] = wrong["sum"] > rules.catch_failures
+    out["straight-lining"] = rules.straight_lining & (answers["nunique"] == 1) & (answers["size"] >= 2)
+    out["rushing"] = (rules.rushing_rt_ms > 0) & (rushed["sum"] > rules.rushing_share * rushed["size"])
+    words = {
+        "catch failures": lambda p: f"catch failures: {wrong.at[p, 'sum']} of {wrong.at[p, 'size']} catch trials "
+                                    f"wrong (tolerated {rules.catch_failures})",
+        "straight-lining": lambda p: f"straight-lining: {answers.at[p, 'first']!r} on all "
+                                     f"{answers.at[p, 'size']:.0f} analysed trials",
+        "rushing": lambda p: f"rushing: {rushed.at[p, 'sum']} of {rushed.at[p, 'size']} answers under "
+                             f"{rules.rushing_rt_ms} ms after the clip's end (tolerated {rules.rushing_share:.0%})",
+    }
+    out["excluded"] = out[list(EXCLUSION_RULES)].any(axis=1)
+    out["exclusion_reason"] = [
+        "; ".join(words[rule](p) for rule in EXCLUSION_RULES if out.at[p, rule]) for p in out.index]
+    return out
+
+
+# ------------------------------------------------------------------------------------------- planning
+@dataclass(frozen=True)
+class Plan:
+    """How precise a condition's realism score is now, and how many participants a chosen precision needs."""
+
+    condition: str
+    n: int  # analysed responses
+    participants: int
+    per_participant: float  # responses per participant in this condition, m
+    mean: float
+    icc: float  # share of the answers' variance between participants, rho
+    design_effect: float  # 1 + (m - 1) * rho
+    half_width: float  # of the 95% interval now, allowing for the clustering
+    target: float  # the chosen half-width
+    participants_needed: int  # for ``target`` at the observed rate, m and rho
+
+    def line(self) -> str:
+        """The planning line, in words."""
+        more = max(0, self.participants_needed - self.participants)
+        return (f"{self.condition}: {self.mean:.0%} judged real, ±{100 * self.half_width:.1f} points now "
+                f"({self.n} responses from {self.participants} participants, design effect "
+                f"{self.design_effect:.2f}); ±{100 * self.target:g} points needs {self.participants_needed} "
+                f"participants" + (f" ({more} more)" if more else " (reached)"))
+
+
+def planning(responses: list[Response], conditions: list[str], *, target: float = 0.05) -> list[Plan]:
+    """Each condition's current 95% half-width and the participants needed for ``target``.
+
+    Answers of one participant are correlated, so n responses carry less than n independent answers:
+    the design effect is ``1 + (m - 1) * rho``, with m responses per participant and rho the
+    intra-participant correlation, estimated by the method of moments as the variance of the
+    per-participant proportions less their binomial part, over p (1 - p). The half-width is
+    ``z * sqrt(p (1 - p) * deff / n)``; the participants needed are ``z^2 p (1 - p) deff / (target^2 m)``.
+    p is (k + 2) / (n + 4) (Agresti-Coull), so a rate of 0 or 1 still plans for some uncertainty.
+    """
+    if not 0 < target < 0.5:
+        raise ValueError(f"target={target} must be a half-width between 0 and 0.5")
+    out = []
+    for condition in conditions:
+        per: dict[str, list[int]] = defaultdict(list)
+        for r in responses:
+            if r.condition == condition:
+                per[r.participant].append(r.real)
+        n = sum(len(v) for v in per.values())
+        if n == 0:
+            continue
+        k = sum(sum(v) for v in per.values())
+        p = (k + 2) / (n + 4)
+        m = n / len(per)
+        props = [sum(v) / len(v) for v in per.values()]
+        rho = 0.0
+        if len(per) > 1:
+            mean = sum(props) / len(props)
+            between = sum((x - mean) ** 2 for x in props) / (len(props) - 1)
+            binomial = sum(p * (1 - p) / len(v) for v in per.values()) / len(per)
+            rho = min(1.0, max(0.0, (between - binomial) / (p * (1 - p))))
+        deff = 1 + (m - 1) * rho
+        half = Z95 * math.sqrt(p * (1 - p) * deff / n)
+        needed = math.ceil(Z95 ** 2 * p * (1 - p) * deff / (target ** 2 * m))
+        out.append(Plan(condition, n, len(per), m, k / n, rho, deff, half, target, needed))
+    return out
+
+
+# ------------------------------------------------------------------------------------- mixed effects
+@dataclass(frozen=True)
+class MixedEffect:
+    term: str  # "GT" (the real condition: its log-odds) or "SW-DNN - GT" (a log-odds ratio)
+    condition: str
+    estimate: float  # log-odds (the real condition) or log-odds ratio against it
+    se: float
+    low: float  # 95% interval
+    high: float
+    p: float  # two-sided, H0: estimate = 0
+    prob: float  # P(judged real) in this condition for an average participant and sentence
+    prob_low: float
+    prob_high: float
+
+
+@dataclass(frozen=True)
+class MixedFit:
+    effects: list[MixedEffect]
+    participant_sd: float  # of the random intercepts, log-odds
+    sentence_sd: float
+    n: int
+    participants: int
+    sentences: int
+
+
+def mixed_effects(responses: list[Response], *, conditions: list[str], real_condition: str) -> MixedFit | None:
+    """Logistic regression of "judged real" on condition with crossed random intercepts, by Laplace.
+
+    ``logit P(real) = b0 + b_c + u_participant + v_sentence``, treatment-coded against the real
+    condition, u ~ N(0, s_p^2), v ~ N(0, s_s^2). Fitted as lme4's ``glmer`` does by default (the Laplace
+    approximation, nAGQ = 1): for given SDs the conditional modes of the fixed and (spherical) random
+    effects by Newton's method (penalised IRLS), the SDs by maximising the Laplace approximation of the
+    marginal likelihood, the fixed effects' covariance from the Hessian at the optimum. Wald 95% intervals.
+
+    Why not statsmodels' ``BinomialBayesMixedGLM``: measured on the simulated studies of
+    ``tests/test_study_mixed_effects.py``, its variational fit (``fit_vb``) understates the fixed effects'
+    SDs (intervals covering the truth in 20-70% of studies), and its posterior mode (``fit_map``) is that
+    of the joint density of effects and SDs, which is unbounded as an SD goes to 0: it collapsed to a
+    participant SD of 4e-11 (truth 0.8) and covered the real condition's log-odds in 41 of 50 studies.
+
+    None when there is too little to fit (fewer than two participants, sentences or conditions seen).
+    """
+    import numpy as np
+    import pandas as pd
+    from scipy.optimize import minimize
+    from threadpoolctl import threadpool_limits
+
+    data = pd.DataFrame(responses, columns=["participant", "sentence", "condition", "real"])
+    seen = [c for c in conditions if c in set(data["condition"])]
+    if real_condition not in seen or len(seen) < 2 or data["participant"].nunique() < 2 \
+            or data["sentence"].nunique() < 2:
+        return None
+    columns = [real_condition] + [c for c in seen if c != real_condition]  # the fixed effects, in this order
+    x = np.column_stack([np.ones(len(data))] + [(data["condition"] == c).to_numpy(float) for c in columns[1:]])
+    z = pd.get_dummies(data[["participant", "sentence"]].astype(str), dtype=float)
+    which = np.array([name.startswith("participant_") for name in z.columns])  # column -> participant or sentence
+    z, y = z.to_numpy(), data["real"].to_numpy(float)
+    k, q = x.shape[1], z.shape[1]
+
+    def conditional_mode(sds, start):
+        """(coefficients [beta, u], Hessian, log-likelihood) at the mode for random-effect SDs ``sds``."""
+        a = np.hstack([x, z * np.where(which, sds[0], sds[1])])  # eta = X beta + Z Lambda u, u ~ N(0, I)
+        penalty = np.r_[np.zeros(k), np.ones(q)]
+
+        def objective(c):  # penalised log-likelihood, and its parts
+            eta = a @ c
+            loglik = float(np.sum(y * eta - np.logaddexp(0, eta)))
+            return loglik - 0.5 * float(c[k:] @ c[k:]), loglik, eta
+
+        c = start.copy()
+        value, loglik, eta = objective(c)
+        for _ in range(100):
+            mu = 0.5 * (1 + np.tanh(eta / 2))  # expit without overflow
+            hessian = (a * (mu * (1 - mu))[:, None]).T @ a + np.diag(penalty)
+            step = np.linalg.solve(hessian, a.T @ (y - mu) - penalty * c)
+            for _ in range(30):  # step halving keeps Newton from overshooting
+                trial = objective(c + step)
+                if trial[0] >= value - 1e-10:
+                    break
+                step /= 2
+            c = c + step
+            converged = trial[0] - value < 1e-10
+            value, loglik, eta = trial
+            if converged:
+                break
+        mu = 0.5 * (1 + np.tanh(eta / 2))
+        hessian = (a * (mu * (1 - mu))[:, None]).T @ a + np.diag(penalty)
+        return c, hessian, loglik
+
+    state = {"c": np.zeros(k + q)}
+
+    def deviance(sds):  # -2 x the Laplace approximation of the marginal log-likelihood
+        c, hessian, loglik = conditional_mode(np.abs(sds), state["c"])
+        state["c"] = c
+        _, logdet = np.linalg.slogdet(hessian[k:, k:])  # = log|I + Lambda Z'WZ Lambda|
+        return -2 * loglik + c[k:] @ c[k:] + logdet
+
+    with threadpool_limits(1):  # small matrices: BLAS threads only contend (0.8 s one thread, 30 s two, loaded)
+        best = minimize(deviance, x0=np.array([0.5, 0.5]), method="L-BFGS-B", bounds=[(0, 10), (0, 10)])
+        sds = np.abs(best.x)
+        c, hessian, _ = conditional_mode(sds, state["c"])
+    cov = np.linalg.inv(hessian)[:k, :k]
+    mean = c[:k]
+    if not np.isfinite(cov).all():
+        return None
+    norm = NormalDist()
+
+    def expit(v: float) -> float:
+        return 1 / (1 + math.exp(-v))
+
+    effects = []
+    for j, condition in enumerate(columns):
+        est, se = float(mean[j]), float(math.sqrt(cov[j, j]))
+        # the condition's own log-odds: b0, or b0 + b_c with its covariance
+        cell, cell_se = (est, se) if j == 0 else (float(mean[0] + mean[j]),
+                                                  float(math.sqrt(cov[0, 0] + cov[j, j] + 2 * cov[0, j])))
+        effects.append(MixedEffect(
+            condition if j == 0 else f"{condition} - {real_condition}", condition, est, se,
+            est - Z95 * se, est + Z95 * se, 2 * (1 - norm.cdf(abs(est / se))) if se > 0 else float("nan"),
+            expit(cell), expit(cell - Z95 * cell_se), expit(cell + Z95 * cell_se)))
+    return MixedFit(effects, float(sds[0]), float(sds[1]), len(data), data["participant"].nunique(),
+                    data["sentence"].nunique())
