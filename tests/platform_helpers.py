@@ -47,7 +47,9 @@ def clip_bytes(seed: int = 0, seconds: float = 0.4, size: int = 64, audio: bool 
         return path.read_bytes()
 
 
-def manifest_for(n_sentences: int, *, conditions=CONDITIONS, practice: int = 0, prefix: str = "s") -> dict:
+def manifest_for(n_sentences: int, *, conditions=CONDITIONS, practice: int = 0, prefix: str = "s",
+                 catch: int = 0) -> dict:
+    """A manifest of format 1, or of format 2 with ``catch`` catch trials (answer "Synthesised")."""
     sentences = []
     for i in range(practice + n_sentences):
         key = f"{prefix}-{i + 1:03d}"
@@ -56,8 +58,13 @@ def manifest_for(n_sentences: int, *, conditions=CONDITIONS, practice: int = 0, 
         if i < practice:
             entry["practice"] = True
         sentences.append(entry)
-    return {"format": 1, "name": f"test set {prefix}", "conditions": list(conditions), "real_condition": conditions[0],
-            "sentences": sentences}
+    manifest = {"format": 1, "name": f"test set {prefix}", "conditions": list(conditions),
+                "real_condition": conditions[0], "sentences": sentences}
+    if catch:
+        manifest["format"] = 2
+        manifest["catch_trials"] = [{"id": f"catch-{i + 1:02d}", "clip": f"clips/catch-{i + 1:02d}.mp4",
+                                     "answer": "Synthesised"} for i in range(catch)]
+    return manifest
 
 
 def write_bundle(path: Path, manifest, *, files: dict[str, bytes] | None = None, clip: bytes | None = None,
@@ -71,6 +78,8 @@ def write_bundle(path: Path, manifest, *, files: dict[str, bytes] | None = None,
             for s in manifest["sentences"]:
                 for j, member in enumerate(s["clips"].values()):
                     files[member] = clip if clip is not None else clip_bytes(j, seconds, size)
+            for j, c in enumerate(manifest.get("catch_trials", [])):
+                files[c["clip"]] = clip if clip is not None else clip_bytes(7 + j, seconds, size)
         for name, data in files.items():
             z.writestr(name, data)
     return path
@@ -84,22 +93,26 @@ def media_root(settings, tmp_path) -> Path:
 
 @pytest.fixture
 def make_study(media_root, tmp_path):
-    """make_study(slug, n_sentences, practice=0, design="all", familiarisation=5) -> Study, imported and open."""
+    """make_study(slug, n_sentences, practice=0, design="all", familiarisation=5, sound_check=False, catch=0)
+    -> Study, imported and open. The sound check is off unless asked for (its own tests turn it on);
+    ``catch`` catch trials ("catch-01", ...) are added, answer "Synthesised", as a format 2 bundle."""
     from evaluation.study.models import Study
     from evaluation.study.services import study_import_bundle, study_update
 
-    def make(slug="demo", n_sentences=4, *, practice=0, design="all", familiarisation=5, conditions=CONDITIONS):
-        bundle = write_bundle(tmp_path / f"{slug}.zip", manifest_for(n_sentences, practice=practice,
-                                                                      conditions=conditions, prefix=slug))
+    def make(slug="demo", n_sentences=4, *, practice=0, design="all", familiarisation=5, conditions=CONDITIONS,
+             sound_check=False, catch=0):
+        manifest = manifest_for(n_sentences, practice=practice, conditions=conditions, prefix=slug, catch=catch)
+        bundle = write_bundle(tmp_path / f"{slug}.zip", manifest)
         study_import_bundle(slug=slug, zip_path=bundle, open_study=True)
         study = Study.objects.get(slug=slug)
-        return study_update(study, design=design, familiarisation_trials=familiarisation)
+        return study_update(study, design=design, familiarisation_trials=familiarisation, sound_check=sound_check)
 
     return make
 
 
-def answer_all(participant, choose=lambda trial: "real", *, rt=500):
-    """Answer every trial of ``participant`` through the service; returns the last Answer."""
+def answer_all(participant, choose=lambda trial: ("real", "synthesised")[trial.index % 2], *, rt=500):
+    """Answer every trial of ``participant`` through the service (by default real and synthesised in turn,
+    so that the straight-lining rule keeps them); returns the last Answer."""
     from evaluation.study.services import trial_answer
 
     answer = None
@@ -107,3 +120,40 @@ def answer_all(participant, choose=lambda trial: "real", *, rt=500):
         answer = trial_answer(participant=participant, index=trial.index, response=choose(trial),
                               reaction_time_ms=rt, played_to_end=True)
     return answer
+
+
+@functools.lru_cache(maxsize=None)
+def late_sound_clip_bytes(delay_s: float = 0.3, seconds: float = 1.0, size: int = 64) -> bytes:
+    """A playable MP4 whose sound starts ``delay_s`` after its picture (both end together): the audio
+    stream's first timestamp is ``delay_s``, as a badly muxed clip has it. PyAV here, as write_mp4 cannot
+    make such a file on purpose."""
+    import av
+    from fractions import Fraction
+
+    fps, rate = 25, 16000
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "late.mp4"
+        with av.open(str(path), "w", format="mp4") as out:
+            vs = out.add_stream("libx264", rate=fps)
+            vs.width = vs.height = size
+            vs.pix_fmt = "yuv420p"
+            as_ = out.add_stream("aac", rate=rate)
+            as_.layout = "mono"
+            for k, frame in enumerate(face_frames(int(seconds * fps), size, seed=3)):
+                vf = av.VideoFrame.from_ndarray(frame, format="rgb24")
+                vf.pts = k
+                vf.time_base = Fraction(1, fps)
+                for packet in vs.encode(vf):
+                    out.mux(packet)
+            for packet in vs.encode():
+                out.mux(packet)
+            start, n = int(delay_s * rate), int((seconds - delay_s) * rate)
+            tone = (0.2 * np.sin(2 * np.pi * 220 * np.arange(n) / rate)).astype(np.float32)
+            for i in range(0, n, 1024):
+                af = av.AudioFrame.from_ndarray(tone[None, i:i + 1024].copy(), format="flt", layout="mono")
+                af.sample_rate, af.pts, af.time_base = rate, start + i, Fraction(1, rate)
+                for packet in as_.encode(af):
+                    out.mux(packet)
+            for packet in as_.encode():
+                out.mux(packet)
+        return path.read_bytes()
