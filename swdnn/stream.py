@@ -15,7 +15,6 @@ from __future__ import annotations
 import numpy as np
 
 from .network import SWDNN, Normaliser, predict_windows
-from .windows import audio_centres, audio_window_indices
 
 
 def lookahead_ms(*, audio_window: int, visual_window: int, fps: float, mfcc_rate: float = 100) -> float:
@@ -27,6 +26,11 @@ def lookahead_ms(*, audio_window: int, visual_window: int, fps: float, mfcc_rate
 
 class StreamingPredictor:
     """Feed MFCC frames with :meth:`push`, get final visual frames back; :meth:`finish` at the end.
+
+    :meth:`push` is :meth:`feed` (the network inputs of the windows now complete) then :meth:`take` (their
+    predicted windows in, the frames now final out); a server that runs one forward pass for many streams
+    calls the two itself. Memory and time per call stay bounded however long the stream: MFCC frames no
+    future window needs and frames already returned are dropped.
 
     Parameters
     ----------
@@ -41,67 +45,107 @@ class StreamingPredictor:
         cfg = net.config
         self.half = (cfg.visual_window - 1) // 2
         self._left = cfg.audio_window // 2  # audio window: c - left ... c - left + audio_window - 1
-        self._mfcc = np.empty((0, cfg.n_mfcc), dtype=np.float32)  # z-scored frames so far
-        self._total = np.empty((0, cfg.visual_dims), dtype=np.float64)  # Eq. 4 sums per output frame
+        self._mfcc = np.empty((0, cfg.n_mfcc), dtype=np.float32)  # z-scored frames from _mfcc_start on
+        self._mfcc_start = 0
+        self.received = 0  # MFCC frames pushed so far
+        # Eq. 4 sums of the output frames from `emitted` on
+        self._total = np.empty((0, cfg.visual_dims), dtype=np.float64)
         self._count = np.empty(0, dtype=np.int64)
         self.predicted = 0  # video frames whose window has been predicted
         self.emitted = 0  # video frames returned so far
         self.finished = False
+        self._pending = None  # (first, upto): frames whose inputs `feed` returned, awaiting `take`
+
+    def _centres(self, first: int, upto: int) -> np.ndarray:
+        """``c_k`` of frames ``first ... upto - 1`` (as :func:`swdnn.windows.audio_centres`)."""
+        cfg = self.net.config
+        return np.floor(cfg.mfcc_rate * np.arange(first, upto, dtype=np.float64) / cfg.fps + 0.5).astype(np.int64)
 
     def _frames_at_least(self) -> int:
         """A lower bound on the recording's video frames, from the MFCC frames received so far."""
-        cfg, n = self.net.config, len(self._mfcc)
+        cfg, n = self.net.config, self.received
         return int(np.floor(cfg.fps * (n - 0.5) / cfg.mfcc_rate + 0.5)) if n else 0
 
-    def _predict(self, upto: int, n_mfcc: int) -> None:
-        """Predict the windows of frames ``predicted ... upto - 1`` and add them into the Eq. 4 sums."""
-        if upto <= self.predicted:
-            return
+    def _inputs(self, upto: int, n_mfcc: int) -> np.ndarray:
+        """The z-scored network inputs of frames ``predicted ... upto - 1``, (n, audio_window * n_mfcc)."""
         cfg = self.net.config
-        ks = np.arange(self.predicted, upto)
-        index = audio_window_indices(upto, n_mfcc, audio_window=cfg.audio_window, fps=cfg.fps,
-                                     mfcc_rate=cfg.mfcc_rate)[ks]
-        windows = predict_windows(self.net, self._mfcc[index].reshape(len(ks), -1))  # (n, wv, dims)
-        need = upto + self.half  # output frames touched: up to k + half
+        first = self.predicted
+        self._pending = (first, max(first, upto))
+        if upto <= first:
+            return np.empty((0, cfg.n_inputs), dtype=np.float32)
+        c = self._centres(first, upto)
+        index = np.clip(c[:, None] + (np.arange(cfg.audio_window) - self._left)[None], 0, n_mfcc - 1)
+        return self._mfcc[index - self._mfcc_start].reshape(len(c), -1)
+
+    def feed(self, mfcc: np.ndarray) -> np.ndarray:
+        """Take the next MFCC frames, (n, n_mfcc) raw; return the network inputs of the windows now complete,
+        (m, audio_window * n_mfcc) z-scored, whose predicted windows go to :meth:`take` next."""
+        if self.finished:
+            raise RuntimeError("push after finish: start a new StreamingPredictor")
+        if self._pending is not None:
+            raise RuntimeError("feed twice without take: pass the predicted windows to take() first")
+        cfg = self.net.config
+        mfcc = np.asarray(mfcc, dtype=np.float32).reshape(-1, cfg.n_mfcc)
+        self._mfcc = np.concatenate([self._mfcc, self.norm.mfcc_z(mfcc)])
+        self.received += len(mfcc)
+        n = self.received
+        # Frame k's window is complete when its last MFCC frame c_k - left + audio_window - 1 has arrived.
+        bound = self._frames_at_least()
+        c = self._centres(self.predicted, max(bound, self.predicted))
+        ready = self.predicted + int(np.searchsorted(c - self._left + cfg.audio_window - 1, n, side="left"))
+        return self._inputs(ready, n)
+
+    def take(self, windows: np.ndarray) -> np.ndarray:
+        """The predicted windows of the last :meth:`feed`, (m, visual_window, visual_dims) z-scored, added
+        into the Eq. 4 sums; returns the visual frames now final, (k, dims)."""
+        self._add(windows)
+        return self._emit(max(self.emitted, self.predicted - self.half))
+
+    def push(self, mfcc: np.ndarray) -> np.ndarray:
+        """Take the next MFCC frames, (n, n_mfcc) raw; return the visual frames now final, (m, dims)."""
+        return self.take(predict_windows(self.net, self.feed(mfcc)))
+
+    def _add(self, windows: np.ndarray) -> None:
+        if self._pending is None:
+            raise RuntimeError("take without feed")
+        first, upto = self._pending
+        cfg = self.net.config
+        windows = np.asarray(windows).reshape(-1, cfg.visual_window, cfg.visual_dims)
+        if len(windows) != upto - first:
+            raise ValueError(f"take got {len(windows)} windows, feed asked for {upto - first}")
+        self._pending = None
+        need = upto + self.half - self.emitted  # output frames touched: up to k + half
         if need > len(self._total):
             grow = need - len(self._total)
             self._total = np.concatenate([self._total, np.zeros((grow, cfg.visual_dims))])
             self._count = np.concatenate([self._count, np.zeros(grow, dtype=np.int64)])
-        for i, k in enumerate(ks):
+        for i, k in enumerate(range(first, upto)):
             lo = k - self.half
             j0 = max(0, -lo)  # window positions before frame 0 are dropped
-            self._total[lo + j0:k + self.half + 1] += windows[i, j0:]
-            self._count[lo + j0:k + self.half + 1] += 1
+            self._total[lo + j0 - self.emitted:k + self.half + 1 - self.emitted] += windows[i, j0:]
+            self._count[lo + j0 - self.emitted:k + self.half + 1 - self.emitted] += 1
         self.predicted = upto
+        # MFCC frames before the window of the next frame to predict are never needed again
+        keep_from = max(0, min(int(self._centres(upto, upto + 1)[0]) - self._left, self.received - 1))
+        if keep_from > self._mfcc_start:
+            self._mfcc = self._mfcc[keep_from - self._mfcc_start:]
+            self._mfcc_start = keep_from
 
     def _emit(self, upto: int) -> np.ndarray:
-        frames = (self._total[self.emitted:upto] / self._count[self.emitted:upto, None]).astype(np.float32)
+        n = upto - self.emitted
+        frames = (self._total[:n] / self._count[:n, None]).astype(np.float32)
+        self._total, self._count = self._total[n:], self._count[n:]
         self.emitted = max(self.emitted, upto)
         return frames if self.z_scored else self.norm.visual_raw(frames)
-
-    def push(self, mfcc: np.ndarray) -> np.ndarray:
-        """Take the next MFCC frames, (n, n_mfcc) raw; return the visual frames now final, (m, dims)."""
-        if self.finished:
-            raise RuntimeError("push after finish: start a new StreamingPredictor")
-        cfg = self.net.config
-        mfcc = np.asarray(mfcc, dtype=np.float32).reshape(-1, cfg.n_mfcc)
-        self._mfcc = np.concatenate([self._mfcc, self.norm.mfcc_z(mfcc)])
-        n = len(self._mfcc)
-        # Frame k's window is complete when its last MFCC frame c_k - left + audio_window - 1 has arrived.
-        bound = self._frames_at_least()
-        c = audio_centres(bound, fps=cfg.fps, mfcc_rate=cfg.mfcc_rate)
-        ready = int(np.searchsorted(c - self._left + cfg.audio_window - 1, n, side="left"))
-        self._predict(ready, n)
-        return self._emit(max(self.emitted, self.predicted - self.half))
 
     def finish(self, n_frames: int) -> np.ndarray:
         """End of the recording, which has ``n_frames`` video frames: return the remaining frames."""
         if self.finished:
             raise RuntimeError("finish called twice")
-        if len(self._mfcc) == 0:
+        if self.received == 0:
             raise ValueError("no MFCC frames were pushed: nothing to predict")
         if n_frames < self.emitted:
             raise ValueError(f"n_frames={n_frames} but {self.emitted} frames were already emitted")
         self.finished = True
-        self._predict(n_frames, len(self._mfcc))
+        self._add(predict_windows(self.net, self._inputs(n_frames, self.received)))
         return self._emit(n_frames)

@@ -392,6 +392,21 @@ class AAM:
         """Landmarks of ``y`` at the mean pose: (n_params,) -> (points, 2) px, or (frames, n_params) -> (frames, points, 2)."""
         return self._mesh_shape(y)[..., : self.n_landmarks_, :]
 
+    def drawing_model(self) -> dict[str, np.ndarray]:
+        """The linear maps :meth:`render` applies, for a renderer elsewhere (the live page's WebGL).
+
+        Returns ``mesh_mean`` (vertices, 2) px and ``mesh_basis`` (n_params, vertices, 2): the mesh of ``y``
+        is ``mesh_mean + y @ mesh_basis``; ``triangles`` (T, 3); ``box`` (x0, y0, x1, y1): the reference
+        box whose image of ``y`` is ``box_mean + y @ box_basis``, (bh, bw, 3) and (n_params, bh, bw, 3)
+        RGB float32 (the mean frame outside the mesh); ``mean_frame`` (h, w, 3) uint8, drawn under it.
+        """
+        x0, y0, x1, y1 = self._ref_box
+        return {"mesh_mean": self.mean_shape_, "mesh_basis": self._y_to_shape.reshape(self.n_params, -1, 2),
+                "triangles": self.triangles_, "box": np.array(self._ref_box),
+                "box_mean": self._box_mean.reshape(y1 - y0, x1 - x0, 3),
+                "box_basis": self._y_to_box.reshape(self.n_params, y1 - y0, x1 - x0, 3),
+                "mean_frame": self.mean_frame_}
+
     def _mesh_shape(self, y: np.ndarray) -> np.ndarray:
         """The mesh vertices of ``y`` (landmarks, then the margin points): (..., points + hull, 2) px."""
         y = self._check_params(y)

@@ -113,6 +113,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output file (one audio file) or folder (several: one AUDIO-STEM.npy each)")
     p.add_argument("--oracle-labels", default=None, metavar="PHONES.lab",
                    help="HMMI only: invert with the true phone sequence and boundaries instead of decoding")
+    p.add_argument("--format", default="npy", choices=["npy", "csv", "json"],
+                   help="npy: the parameters alone (what render reads); csv and json: per frame the time, the "
+                        "parameters and, with --corpus, the landmarks (docs/live.md)")
+    p.add_argument("--corpus", default=None, metavar="CORPUS",
+                   help="the corpus whose aam.npz gives the landmark positions and names (csv, json)")
+
+    p = _cmd(sub, "live", "synthesis.live.server:cmd_live",
+             "serve the live page: speak into a browser and watch the face follow (docs/live.md)")
+    p.add_argument("corpus", metavar="CORPUS", help="the corpus whose aam.npz draws the face")
+    p.add_argument("model", metavar="MODEL", help="a SW-DNN model file trained for that AAM")
+    p.add_argument("--bind", default="127.0.0.1:8766", metavar="HOST:PORT",
+                   help="address to listen on; loopback by default (a public demo goes behind a TLS proxy)")
+    p.add_argument("--max-sessions", type=int, default=32, help="live sessions at once; the next is refused")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
 
     # ---- experiments and benchmarks ------------------------------------------------------------------
     exp = sub.add_parser("experiment", help="the paper's window grid, MFCC sweep and randomised search")
@@ -137,6 +151,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a corpus with features (default: a small one built in a temporary folder)")
     p = _cmd(bsub, "swdnn", "synthesis.swdnn_model:cmd_bench", "SW-DNN prediction (batched, streaming) and training speed")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's, from OMP_NUM_THREADS)")
+    p = _cmd(bsub, "live", "synthesis.live.bench:cmd_bench",
+             "the live server: one session's latency, and how many simultaneous sessions stay real-time")
+    p.add_argument("corpus", metavar="CORPUS")
+    p.add_argument("model", metavar="MODEL")
+    p.add_argument("--sessions", default="1,10,20,25,30,40", help="session counts to try, comma-separated")
+    p.add_argument("--seconds", type=float, default=10.0, help="seconds of speech each session streams per step")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads of the server")
+    p.add_argument("--stop-early", action="store_true", help="stop at the first count that is not real-time")
     p = _cmd(bsub, "hmmi", "synthesis.hmmi:cmd_bench",
              "HMMI on a split, transcript-free and with oracle labels: MSE, correlation, iterations, speed, Figure 3")
     p.add_argument("corpus", metavar="CORPUS")

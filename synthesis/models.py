@@ -136,10 +136,23 @@ def parse_named_models(specs: list[str]) -> list[tuple[str | None, str]]:
 def cmd_predict(args) -> int:
     from tqdm import tqdm
 
+    from . import trajectories
     from .corpus import read_lab
-    from .media import atomic_path, read_audio
+    from .media import read_audio
 
     model = load_model(args.model)
+    fmt = getattr(args, "format", "npy")
+    aam, names = None, None
+    if getattr(args, "corpus", None):
+        from .aam import AAM
+        from .corpus import Corpus
+
+        corpus = Corpus(args.corpus)
+        aam = AAM.load(corpus.aam_path)
+        if aam.hash != model.aam_hash:
+            raise ModelError(f"{args.model}: trained for another AAM (hash {model.aam_hash[:12]}), "
+                             f"{corpus.aam_path} has {aam.hash[:12]}")
+        names = corpus.meta.get("landmark_names")
     many = len(args.audio) > 1
     out = Path(args.out)
     if many:
@@ -152,9 +165,10 @@ def cmd_predict(args) -> int:
             params = model.predict(samples, rate, phones=read_lab(args.oracle_labels))
         else:
             params = model.predict(samples, rate)
-        target = out / (Path(audio_path).stem + ".npy") if many else out
-        with atomic_path(target) as tmp:
-            np.save(tmp, np.asarray(params, dtype=np.float32))
+        target = out / (Path(audio_path).stem + "." + fmt) if many else out
+        trajectories.write(target, fmt, np.asarray(params, dtype=np.float32), fps=model.fps, aam=aam,
+                           landmark_names=names, model=display_name(model))
         if not many:
-            print(f"{target}: {params.shape[0]} frames x {params.shape[1]} AAM parameters at {model.fps} fps")
+            extra = f", {aam.n_landmarks_} landmarks" if aam is not None and fmt != "npy" else ""
+            print(f"{target}: {params.shape[0]} frames x {params.shape[1]} AAM parameters at {model.fps} fps{extra} ({fmt})")
     return 0

@@ -245,6 +245,15 @@ class AudioStream:
         """Next chunk of audio, (n,) or (n, 2); returns the visual frames now final, (m, dims)."""
         return self.predictor.push(self.mfcc.push(samples)[:, :self.model.config.n_mfcc])
 
+    def feed(self, samples: np.ndarray) -> np.ndarray:
+        """:meth:`push` without the network: the z-scored inputs of the windows now complete,
+        (m, audio_window * n_mfcc), whose predicted windows go to :meth:`take` (for batching streams)."""
+        return self.predictor.feed(self.mfcc.push(samples)[:, :self.model.config.n_mfcc])
+
+    def take(self, windows: np.ndarray) -> np.ndarray:
+        """The predicted windows of the last :meth:`feed`, (m, visual_window, dims); the frames now final."""
+        return self.predictor.take(windows)
+
     def finish(self) -> np.ndarray:
         """End of the audio: the remaining visual frames."""
         n_frames = frame_count(self.mfcc.received / self.rate, self.model.fps)

@@ -1,0 +1,209 @@
+// The live page: the face (face-gl.js), the microphone streamed to /ws, the latency, and file mode.
+import { FaceGL } from "./face-gl.js";
+
+const CHUNK_MS = 20; // audio per WebSocket message
+const $ = (id) => document.getElementById(id);
+const canvas = $("live-face");
+const startButton = $("live-start");
+const status = (text) => { $("live-status").textContent = text; };
+
+let face, renderer, rest;
+// Painted frames, for the page's readers (tests, the curious): {frame, time_s, mouth, level_db, latency_ms}
+window.liveLog = [];
+
+function show(y, frame) {
+  const shape = renderer.draw(y);
+  const mouth = renderer.mouthOpening(shape);
+  canvas.dataset.frame = String(frame);
+  canvas.dataset.mouth = mouth.toFixed(2);
+  canvas.dataset.params = JSON.stringify(Array.from(y.slice(0, 4), (v) => +v.toFixed(2)));
+  return mouth;
+}
+
+async function loadFace() {
+  const [desc, blob] = await Promise.all([
+    fetch("/face.json").then((r) => r.json()), fetch("/face.bin").then((r) => r.arrayBuffer())]);
+  face = desc;
+  renderer = new FaceGL(canvas, face, blob);
+  rest = new Float32Array(face.n_params);
+  canvas.dataset.restMouth = show(rest, -1).toFixed(2);
+  $("lookahead").textContent = Math.round(face.lookahead_ms);
+}
+
+// ------------------------------------------------------------------------------------------ live
+class Live {
+  constructor() {
+    this.stamps = new Map(); // chunk index -> performance.now() when its last sample reached the page
+    this.levels = new Map(); // chunk index -> RMS level, dBFS
+    this.latest = null; // the newest frame not yet painted: {index, y}
+    this.pendingReport = [];
+    this.recent = [];
+    this.painted = 0;
+  }
+
+  async start() {
+    this.stream = await navigator.mediaDevices.getUserMedia({
+      audio: { echoCancellation: false, noiseSuppression: false, autoGainControl: false, channelCount: 1 } });
+    this.ctx = new AudioContext({ sampleRate: face.rate });
+    this.rate = this.ctx.sampleRate;
+    this.chunk = Math.round(this.rate * CHUNK_MS / 1000);
+    await this.ctx.audioWorklet.addModule("/static/capture-worklet.js");
+    const source = this.ctx.createMediaStreamSource(this.stream);
+    this.node = new AudioWorkletNode(this.ctx, "capture", { processorOptions: { chunk: this.chunk } });
+    const mute = this.ctx.createGain();
+    mute.gain.value = 0; // the worklet must reach the destination to run; nobody should hear it
+    source.connect(this.node).connect(mute).connect(this.ctx.destination);
+
+    const scheme = location.protocol === "https:" ? "wss:" : "ws:";
+    this.ws = new WebSocket(`${scheme}//${location.host}/ws`);
+    this.ws.binaryType = "arraybuffer";
+    this.ws.onopen = () => this.ws.send(JSON.stringify({ type: "start", rate: this.rate }));
+    this.ws.onmessage = (e) => this.message(e);
+    this.ws.onclose = (e) => this.closed(e);
+    this.node.port.onmessage = (e) => this.captured(e.data);
+    this.reporter = setInterval(() => this.report(), 1000);
+    this.running = true;
+    requestAnimationFrame((t) => this.paint(t));
+  }
+
+  captured({ pcm, end }) {
+    const now = performance.now();
+    const index = end / this.chunk - 1;
+    const x = new Int16Array(pcm);
+    let sum = 0;
+    for (let i = 0; i < x.length; i++) sum += x[i] * x[i];
+    this.stamps.set(index, now);
+    this.levels.set(index, 10 * Math.log10(sum / x.length / 32768 / 32768 + 1e-12));
+    this.stamps.delete(index - 500);
+    this.levels.delete(index - 500);
+    if (this.ready && this.ws.readyState === WebSocket.OPEN) this.ws.send(pcm);
+  }
+
+  message(e) {
+    if (typeof e.data === "string") {
+      const msg = JSON.parse(e.data);
+      if (msg.type === "ready") {
+        this.ready = true;
+        this.fps = msg.fps;
+        status(`Listening: session ${msg.session}`);
+        startButton.textContent = "Stop";
+        startButton.disabled = false;
+      }
+      return;
+    }
+    const head = new Uint32Array(e.data, 0, 3);
+    const [first, count, dims] = head;
+    const last = first + count - 1;
+    this.latest = { index: last, y: new Float32Array(e.data, 12 + (count - 1) * dims * 4, dims) };
+  }
+
+  paint() {
+    if (!this.running) return;
+    const f = this.latest;
+    if (f) {
+      this.latest = null;
+      const mouth = show(f.y, f.index);
+      const now = performance.now();
+      // the sound of frame k is at sample k / fps * rate; its chunk's stamp dates the chunk's last sample
+      const sample = Math.round(f.index / this.fps * this.rate);
+      const ci = Math.floor(sample / this.chunk);
+      const stamp = this.stamps.get(ci);
+      if (stamp !== undefined) {
+        const captured = stamp - ((ci + 1) * this.chunk - sample) / this.rate * 1000;
+        const latency = now - captured;
+        this.pendingReport.push(Math.round(latency * 10) / 10);
+        this.recent.push(latency);
+        if (this.recent.length > 15) this.recent.shift();
+        const sorted = [...this.recent].sort((a, b) => a - b);
+        $("live-latency").textContent = String(Math.round(sorted[sorted.length >> 1]));
+        window.liveLog.push({ frame: f.index, time_s: f.index / this.fps, mouth,
+                              level_db: this.levels.get(ci), latency_ms: latency });
+        if (window.liveLog.length > 20000) window.liveLog.splice(0, 10000);
+      }
+      this.painted++;
+    }
+    requestAnimationFrame((t) => this.paint(t));
+  }
+
+  report() {
+    if (this.ws.readyState !== WebSocket.OPEN || !this.pendingReport.length) return;
+    this.ws.send(JSON.stringify({ type: "latency", ms: this.pendingReport.splice(0, 240) }));
+  }
+
+  closed(e) {
+    this.stop();
+    status(e.code === 1000 || e.code === 1005 ? "Stopped." : `The server closed the session: ${e.reason || e.code}`);
+  }
+
+  stop() {
+    if (!this.running) return;
+    this.running = false;
+    clearInterval(this.reporter);
+    this.report();
+    if (this.ws.readyState <= WebSocket.OPEN) this.ws.close(1000);
+    this.stream.getTracks().forEach((t) => t.stop());
+    this.ctx.close();
+    startButton.textContent = "Start the microphone";
+    startButton.disabled = false;
+    show(rest, -1);
+  }
+}
+
+let live = null;
+startButton.addEventListener("click", async () => {
+  if (live && live.running) { live.stop(); status("Stopped."); return; }
+  startButton.disabled = true;
+  status("Asking for the microphone…");
+  live = new Live();
+  try {
+    await live.start();
+  } catch (err) {
+    status(`No microphone: ${err.message}` + (window.isSecureContext ? "" : " (the page must be served over https)"));
+    startButton.disabled = false;
+  }
+});
+
+// ------------------------------------------------------------------------------------------ file mode
+const fileInput = $("file-input"), drop = $("drop"), audio = $("file-audio");
+let fileTrack = null;
+
+async function animateFile(file) {
+  if (live && live.running) live.stop();
+  $("file-status").textContent = `Predicting ${file.name}…`;
+  $("file-downloads").hidden = true;
+  const resp = await fetch(`/file?name=${encodeURIComponent(file.name)}`, { method: "POST", body: file });
+  if (!resp.ok) { $("file-status").textContent = await resp.text(); return; }
+  const result = await resp.json();
+  fileTrack = { fps: result.fps, params: result.params.map((p) => Float32Array.from(p)) };
+  for (const ext of ["mp4", "csv", "json", "npy"]) $(`dl-${ext}`).href = `/file/${result.id}.${ext}`;
+  $("file-downloads").hidden = false;
+  $("file-status").textContent = `${result.name}: ${result.frames} frames at ${result.fps} fps. Press play.`;
+  if (audio.src) URL.revokeObjectURL(audio.src);
+  audio.src = URL.createObjectURL(file);
+  audio.hidden = false;
+  canvas.dataset.fileFrames = String(result.frames);
+}
+
+function paintFile() {
+  if (fileTrack && !audio.paused) {
+    const k = Math.min(Math.floor(audio.currentTime * fileTrack.fps), fileTrack.params.length - 1);
+    if (String(k) !== canvas.dataset.frame) show(fileTrack.params[k], k);
+  }
+  requestAnimationFrame(paintFile);
+}
+audio.addEventListener("ended", () => show(rest, -1));
+
+fileInput.addEventListener("change", () => fileInput.files[0] && animateFile(fileInput.files[0]));
+drop.addEventListener("dragover", (e) => { e.preventDefault(); drop.classList.add("over"); });
+drop.addEventListener("dragleave", () => drop.classList.remove("over"));
+drop.addEventListener("drop", (e) => {
+  e.preventDefault();
+  drop.classList.remove("over");
+  if (e.dataTransfer.files[0]) animateFile(e.dataTransfer.files[0]);
+});
+
+loadFace().then(() => {
+  startButton.disabled = false;
+  status("Ready: press Start and speak.");
+  requestAnimationFrame(paintFile);
+}).catch((err) => status(`The face could not be drawn: ${err.message}`));
