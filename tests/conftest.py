@@ -78,3 +78,20 @@ def tiny_features(tiny_corpus, tmp_path_factory):
     shutil.copytree(tiny_corpus, root)
     extract_features(root, workers=1, progress=False)
     return root
+
+
+# ---- a small SW-DNN trained on the tiny corpus (issue 13: the live page, trajectories) -------------------
+@pytest.fixture(scope="session")
+def tiny_swdnn(tiny_features, tmp_path_factory):
+    """A model file of a small SW-DNN (2 x 64 hidden, the paper's windows) trained 30 epochs on
+    ``tiny_features``: enough that its face moves in speech and rests in silence. Read-only."""
+    from swdnn.network import SWDNNConfig
+    from swdnn.train import TrainConfig
+    from synthesis.corpus import Corpus
+    from synthesis.swdnn_model import SWDNNModel
+
+    path = tmp_path_factory.mktemp("tiny_swdnn") / "swdnn.pt"
+    model = SWDNNModel(SWDNNConfig(hidden=64, layers=2), TrainConfig(epochs=30, lr=0.1), device="cpu")
+    model.fit(Corpus(tiny_features))
+    model.save(path)
+    return path

@@ -86,10 +86,10 @@ class LiveServer:
 
     async def _start(self, app) -> None:
         self.batcher = Batcher(self.model, on_step=self._on_step)
-        app["batcher_task"] = asyncio.get_running_loop().create_task(self.batcher.run())
+        self._batcher_task = asyncio.get_running_loop().create_task(self.batcher.run())
 
     async def _stop(self, app) -> None:
-        app["batcher_task"].cancel()
+        self._batcher_task.cancel()
         self.batcher.close()
         self._file_pool.shutdown(wait=False, cancel_futures=True)
 
@@ -147,10 +147,10 @@ class LiveServer:
                 elif msg.type == WSMsgType.ERROR:
                     raise ClientError(TOO_BIG if ws.close_code == TOO_BIG else UNSUPPORTED, str(ws.exception()))
         except ClientError as exc:
-            self._close_reason(exc)
             if session is not None:
-                session.fail(exc)
+                session.fail(exc)  # its writer sends what is queued, then closes with the reason
             else:
+                self._close_reason(exc)
                 await ws.close(code=exc.code, message=exc.reason[:120].encode())
         finally:
             if session is not None:
