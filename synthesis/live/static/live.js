@@ -33,7 +33,8 @@ async function loadFace() {
 // ------------------------------------------------------------------------------------------ live
 class Live {
   constructor() {
-    this.stamps = new Map(); // chunk index -> performance.now() when its last sample reached the page
+    this.offsets = []; // performance.now() - (its last sample's time) for the recent chunks, ms
+    this.origin = undefined;
     this.levels = new Map(); // chunk index -> RMS level, dBFS
     this.latest = null; // the newest frame not yet painted: {index, y}
     this.pendingReport = [];
@@ -67,14 +68,17 @@ class Live {
   }
 
   captured({ pcm, end }) {
-    const now = performance.now();
+    // When was sample n captured? At origin + n / rate, where origin is the earliest that any chunk's last
+    // sample reached the page: a busy page receives chunks late, never early, so the minimum over the
+    // last 10 s is the capture clock (a chunk stamped late would otherwise make its frames look early).
+    this.offsets.push(performance.now() - end / this.rate * 1000);
+    if (this.offsets.length > 500) this.offsets.shift();
+    this.origin = Math.min(...this.offsets);
     const index = end / this.chunk - 1;
     const x = new Int16Array(pcm);
     let sum = 0;
     for (let i = 0; i < x.length; i++) sum += x[i] * x[i];
-    this.stamps.set(index, now);
     this.levels.set(index, 10 * Math.log10(sum / x.length / 32768 / 32768 + 1e-12));
-    this.stamps.delete(index - 500);
     this.levels.delete(index - 500);
     if (this.ready && this.ws.readyState === WebSocket.OPEN) this.ws.send(pcm);
   }
@@ -104,13 +108,11 @@ class Live {
       this.latest = null;
       const mouth = show(f.y, f.index);
       const now = performance.now();
-      // the sound of frame k is at sample k / fps * rate; its chunk's stamp dates the chunk's last sample
+      // the sound of frame k is at sample k / fps * rate
       const sample = Math.round(f.index / this.fps * this.rate);
       const ci = Math.floor(sample / this.chunk);
-      const stamp = this.stamps.get(ci);
-      if (stamp !== undefined) {
-        const captured = stamp - ((ci + 1) * this.chunk - sample) / this.rate * 1000;
-        const latency = now - captured;
+      if (this.origin !== undefined) {
+        const latency = now - (this.origin + sample / this.rate * 1000);
         this.pendingReport.push(Math.round(latency * 10) / 10);
         this.recent.push(latency);
         if (this.recent.length > 15) this.recent.shift();

@@ -1,0 +1,155 @@
+"""The live page in Debian's headless Chromium with a fake microphone playing SPEECH.wav (a tiny-corpus
+utterance twice, between pauses): the face, drawn by the page's WebGL, moves while the file speaks and rests
+in its pauses, as read back from the page; the page shows and reports its latency. Screenshots at desktop
+and phone size go to $LIVE_SCREENSHOTS_DIR when set (docs/ holds the committed ones); the measured figures
+are printed (run with -s) and written to $LIVE_REPORT when set."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+CHROMIUM = "/usr/bin/chromium"
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.slow,
+    pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"Debian chromium not installed at {CHROMIUM} "
+                                                           "(apt-get install -y chromium)"),
+]
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+        "--no-first-run", "--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream",
+        "--autoplay-policy=no-user-gesture-required"]
+DESKTOP = {"width": 1280, "height": 860}
+PHONE = {"width": 390, "height": 844}
+PAUSE_S = 1.5
+
+
+def speech_wav(corpus, path: Path) -> list[tuple[float, float]]:
+    """SPEECH.wav: pause, utterance, pause, utterance, pause; returns the utterances' (start, end) s."""
+    from synthesis.media import mono, write_wav
+
+    x, rate = corpus.audio(corpus.ids("test")[0])
+    x = mono(x)
+    pause = np.zeros(int(PAUSE_S * rate), np.float32)
+    write_wav(path, np.concatenate([pause, x, pause, x, pause]), rate)
+    d = len(x) / rate
+    return [(PAUSE_S, PAUSE_S + d), (2 * PAUSE_S + d, 2 * PAUSE_S + 2 * d)]
+
+
+@pytest.fixture
+def live_page(tiny_features, tiny_swdnn):
+    """`python -m synthesis live` as a user runs it, on a free loopback port."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([sys.executable, "-m", "synthesis", "live", str(tiny_features), str(tiny_swdnn),
+                             "--bind", f"127.0.0.1:{port}"], cwd=Path(__file__).resolve().parent.parent)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(1200):
+            assert proc.poll() is None, "the live server exited"
+            try:
+                urllib.request.urlopen(base + "/stats", timeout=1)
+                break
+            except OSError:
+                time.sleep(0.1)
+        yield base
+    finally:
+        proc.terminate()
+        proc.wait(30)
+
+
+def shot(page, name: str, tmp_path: Path):
+    path = tmp_path / f"live-{name}.png"
+    page.screenshot(path=str(path), full_page=True)
+    target = os.environ.get("LIVE_SCREENSHOTS_DIR")
+    if target:
+        Path(target).mkdir(parents=True, exist_ok=True)
+        shutil.copy(path, Path(target) / path.name)
+
+
+def test_the_face_moves_while_the_file_speaks_and_rests_in_its_pauses(live_page, tiny_features, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    from synthesis.corpus import Corpus
+
+    wav = tmp_path / "SPEECH.wav"
+    spans = speech_wav(Corpus(tiny_features), wav)
+    total = spans[-1][1] + PAUSE_S
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True,
+                                    args=ARGS + [f"--use-file-for-fake-audio-capture={wav}"])
+        page = browser.new_context(viewport=DESKTOP).new_page()
+        errors = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(live_page + "/")
+        page.wait_for_function("!document.getElementById('live-start').disabled", timeout=60000)
+        shot(page, "ready-desktop", tmp_path)
+        rest = float(page.get_attribute("#live-face", "data-rest-mouth"))
+        page.click("#live-start")
+        page.wait_for_function("window.liveLog.length > 0", timeout=60000)
+        # Chromium's fake device loops the file: keep the first pass, from the first frame painted
+        t_end = time.monotonic() + total + 1.0
+        shots = 0
+        while time.monotonic() < t_end:
+            time.sleep(0.2)
+            mouth = float(page.get_attribute("#live-face", "data-mouth") or 0)
+            if shots < 1 and mouth > rest + 3:  # mid-word: the face in motion
+                shot(page, "speaking-desktop", tmp_path)
+                shots += 1
+        log = page.evaluate("window.liveLog")
+        latency_text = page.text_content("#live-latency")
+        page.wait_for_timeout(1500)  # a latency report reaches the server
+        stats = json.load(urllib.request.urlopen(live_page + "/stats"))
+
+        phone = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True).new_page()
+        phone.goto(live_page + "/")
+        phone.wait_for_function("!document.getElementById('live-start').disabled", timeout=60000)
+        phone.click("#live-start")
+        phone.wait_for_function("window.liveLog.some(f => f.mouth > %f)" % (rest + 3), timeout=60000)
+        shot(phone, "speaking-phone", tmp_path)
+        browser.close()
+    assert not errors, errors
+    if os.environ.get("LIVE_REPORT"):
+        Path(os.environ["LIVE_REPORT"]).with_suffix(".log.json").write_text(json.dumps(log))
+
+    frames = np.array([f["frame"] for f in log])
+    t = frames / 30.0
+    first = t < total  # the first pass through the file
+    mouth = np.array([f["mouth"] for f in log])[first]
+    level = np.array([f["level_db"] for f in log])[first]
+    latency = np.array([f["latency_ms"] for f in log])[first]
+    t = t[first]
+    # painted all along; how many of the 30 a second depends on the machine (SwiftShader draws in software)
+    assert len(t) > 2 * total and np.diff(t).max() < 1.0
+    # Where the file is silent (the pauses, away from the words' look-ahead and coarticulation) the face rests;
+    # while it speaks, it moves. The audio level the page captured tells which is which.
+    quiet = level < -70
+    far = np.array([not any(a - 0.5 < tt < b + 0.5 for a, b in spans) for tt in t])
+    in_words = np.array([any(a + 0.1 < tt < b - 0.1 for a, b in spans) for tt in t])
+    assert quiet[far].mean() > 0.9 and (level[in_words] > -50).mean() > 0.5  # the page heard the file
+    still = mouth[far & quiet]
+    moving = mouth[in_words]
+    assert len(still) > 8 and len(moving) > 8
+    assert np.ptp(still) < 0.5  # at rest: the same face, frame after frame
+    assert np.ptp(moving) > 4 and np.std(moving) > 5 * max(np.std(still), 0.05)
+    lookahead = stats["lookahead_ms"]
+    assert latency_text.strip().isdigit()
+    assert stats["latency_reports"] > 0 and stats["frames"] >= len(log)
+    assert np.all(latency > lookahead - 40)  # no frame can come before its look-ahead (less one chunk's stamp)
+    report = {"frames_painted": int(len(t)), "mouth_rest_px": float(np.median(still)),
+              "mouth_pause_range_px": float(np.ptp(still)), "mouth_speech_range_px": float(np.ptp(moving)),
+              "latency_ms_p50": float(np.percentile(latency, 50)), "latency_ms_p95": float(np.percentile(latency, 95)),
+              "lookahead_ms": lookahead, "page_latency_text": latency_text, "stats": stats}
+    print(json.dumps(report, indent=1))
+    if os.environ.get("LIVE_REPORT"):
+        Path(os.environ["LIVE_REPORT"]).write_text(json.dumps(report, indent=1))
