@@ -13,7 +13,7 @@ CHUNK = 320  # 20 ms at 16 kHz
 
 def speech(corpus, *, pause_s: float = 0.5) -> np.ndarray:
     """The tiny corpus's test utterance at 16 kHz between pauses, int16."""
-    from synthesis.audio_features import resample
+    from synthesis.features.mfcc import resample
     from synthesis.media import mono
 
     x, r = corpus.audio(corpus.ids("test")[0])

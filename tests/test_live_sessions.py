@@ -191,7 +191,7 @@ def test_the_server_refuses_a_model_of_another_aam(live, tmp_path):
 
     other = tmp_path / "other"
     shutil.copytree(live["corpus"].root, other)
-    from synthesis.aam import AAM
+    from synthesis.features.aam import AAM
 
     aam = AAM.load(other / "aam.npz")
     aam.mean_frame_ = aam.mean_frame_.copy()

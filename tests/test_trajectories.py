@@ -33,7 +33,7 @@ def predict(setup, fmt, *extra):
 
 
 def expected(setup):
-    from synthesis.aam import AAM
+    from synthesis.features.aam import AAM
     from synthesis.media import read_audio
     from synthesis.models import load_model
 
@@ -79,7 +79,7 @@ def test_json_without_the_corpus_has_no_landmarks_and_npy_is_the_parameters_rend
 def test_predict_refuses_a_corpus_of_another_aam(setup, tmp_path, capsys):
     import shutil
 
-    from synthesis.aam import AAM
+    from synthesis.features.aam import AAM
     from synthesis.cli import main
 
     other = tmp_path / "other"

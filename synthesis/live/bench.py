@@ -34,7 +34,7 @@ def _free_port() -> int:
 
 def speech_loop(corpus_dir, *, rate: int, pause_s: float = 0.6) -> np.ndarray:
     """The corpus's test utterances at ``rate``, each followed by ``pause_s`` of silence, as int16."""
-    from synthesis.audio_features import resample
+    from synthesis.features.mfcc import resample
     from synthesis.corpus import Corpus
     from synthesis.media import mono
 

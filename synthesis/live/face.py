@@ -1,7 +1,7 @@
 """The AAM as the page draws it: one description (JSON) and one blob of images (bytes), sent once.
 
 The page's WebGL draws ``mesh_mean + y @ mesh_basis`` as a triangle mesh textured with ``box_mean + y @
-box_basis`` over the mean frame: :meth:`synthesis.aam.AAM.render` on the GPU of the viewer, so the server
+box_basis`` over the mean frame: :meth:`synthesis.features.aam.AAM.render` on the GPU of the viewer, so the server
 sends 47 numbers a frame instead of an image. The texture basis is quantised to 8 bits per value with one
 scale per parameter (``value = (byte - 128) * scale``): 0.25 grey levels RMS from the float basis on the
 demo talker's frames (1.3 at most), a quarter the bytes of float32, and any WebGL 2 samples it linearly.

@@ -301,7 +301,7 @@ def parse_bind(bind: str) -> tuple[str, int]:
 
 
 def load_server(corpus_dir, model_path, *, limits: Limits = Limits()) -> LiveServer:
-    from synthesis.aam import AAM
+    from synthesis.features.aam import AAM
     from synthesis.corpus import Corpus
     from synthesis.models import load_model
 

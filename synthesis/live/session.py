@@ -1,6 +1,6 @@
 """Live sessions: one audio stream and its predictor per WebSocket, and one forward pass for all of them.
 
-Each :class:`Session` owns an :class:`synthesis.swdnn_model.AudioStream` (the streaming MFCCs and the
+Each :class:`Session` owns an :class:`synthesis.models.swdnn.AudioStream` (the streaming MFCCs and the
 streaming predictor, so its state is its own) and the audio received but not yet analysed. The
 :class:`Batcher` runs one step at a time in a worker thread: every session with new audio turns it into the
 network inputs of its windows now complete (:meth:`AudioStream.feed`), all of them go through the network

@@ -1,6 +1,6 @@
 // The AAM drawn with WebGL 2: the mesh of y (mesh_mean + y . mesh_basis) textured with the image of y
 // (box_mean + y . box_basis, summed per pixel in the fragment shader) over the mean frame, as
-// synthesis.aam.AAM.render draws it in Python. The server sends y; the face is drawn here.
+// synthesis.features.aam.AAM.render draws it in Python. The server sends y; the face is drawn here.
 
 const MESH_VS = `#version 300 es
 in vec2 a_pos;  // vertex on the canvas, px
