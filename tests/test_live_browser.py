@@ -153,3 +153,51 @@ def test_the_face_moves_while_the_file_speaks_and_rests_in_its_pauses(live_page,
     print(json.dumps(report, indent=1))
     if os.environ.get("LIVE_REPORT"):
         Path(os.environ["LIVE_REPORT"]).write_text(json.dumps(report, indent=1))
+
+
+def test_the_page_draws_the_face_as_the_aam_renders_it_and_animates_a_file_in_time(live_page, tiny_features,
+                                                                                   tmp_path):
+    import base64
+
+    import cv2
+    from playwright.sync_api import sync_playwright
+
+    from synthesis.corpus import Corpus
+    from synthesis.features.aam import AAM, psnr
+    from synthesis.media import frame_count, read_audio
+
+    corpus = Corpus(tiny_features)
+    aam = AAM.load(corpus.aam_path)
+    visual = corpus.visual(corpus.ids("test")[0])
+    wav = tmp_path / "SPEECH.wav"
+    speech_wav(corpus, wav)
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+        page = browser.new_context(viewport=DESKTOP).new_page()
+        page.goto(live_page + "/")
+        page.wait_for_function("window.liveFace !== undefined", timeout=60000)
+        scores = []
+        for k in (0, len(visual) // 2, int(np.argmax(visual[:, 0]))):
+            page.evaluate("y => window.liveFace.draw(y)", visual[k].tolist())
+            url = page.evaluate("document.getElementById('live-face').toDataURL('image/png')")
+            png = np.frombuffer(base64.b64decode(url.split(",", 1)[1]), np.uint8)
+            drawn = cv2.cvtColor(cv2.imdecode(png, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+            scores.append(psnr(drawn, aam.render(visual[k]), aam.mesh_mask(aam.shape(visual[k]))))
+        # file mode: choose the file, play it, and the face shows the frame of the sound being heard
+        page.set_input_files("#file-input", str(wav))
+        page.wait_for_selector("#file-downloads:not([hidden])", timeout=120000)
+        frames = int(page.get_attribute("#live-face", "data-file-frames"))
+        page.evaluate("document.getElementById('file-audio').play()")
+        page.wait_for_function("document.getElementById('file-audio').currentTime > 0.5", timeout=30000)
+        lags = []
+        for _ in range(20):
+            t, k = page.evaluate("""(() => [document.getElementById('file-audio').currentTime,
+                                            +document.getElementById('live-face').dataset.frame])()""")
+            lags.append(int(np.floor(t * 30)) - k)
+            page.wait_for_timeout(150)
+        shot(page, "file-desktop", tmp_path)
+        browser.close()
+    print(f"WebGL face vs AAM.render: PSNR {', '.join(f'{s:.1f}' for s in scores)} dB; file-mode lag (frames): {lags}")
+    assert min(scores) > 30  # inside the mesh, the same face: 8-bit basis and float interpolation aside
+    assert frames == frame_count(len(read_audio(wav)[0]) / read_audio(wav)[1], 30)
+    assert np.median(lags) <= 2 and min(lags) >= 0  # never ahead of the sound, and in step with it

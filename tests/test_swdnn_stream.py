@@ -62,3 +62,21 @@ def test_raw_units_and_misuse():
         s.push(mfcc)
     with pytest.raises(ValueError, match="no MFCC frames"):
         StreamingPredictor(net, norm).finish(3)
+
+
+def test_feed_and_take_equal_push_and_the_history_kept_stays_bounded():
+    from swdnn.network import predict_windows
+
+    net, norm = net_and_norm(audio_window=32, visual_window=3)
+    mfcc = np.random.default_rng(4).normal(size=(3000, 3)).astype(np.float32)  # 30 s at 100 Hz
+    pushed, split = StreamingPredictor(net, norm), StreamingPredictor(net, norm)
+    kept = []
+    for i in range(0, len(mfcc), 7):
+        a = pushed.push(mfcc[i:i + 7])
+        b = split.take(predict_windows(net, split.feed(mfcc[i:i + 7])))  # as a server batching streams does
+        assert np.array_equal(a, b)
+        kept.append(len(split._mfcc) + len(split._total))
+    assert max(kept) < 60  # about one audio window, not the 3000 frames so far
+    with pytest.raises(RuntimeError, match="feed twice"):
+        split.feed(mfcc[:5])
+        split.feed(mfcc[:5])

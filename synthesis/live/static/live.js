@@ -28,6 +28,8 @@ async function loadFace() {
   rest = new Float32Array(face.n_params);
   canvas.dataset.restMouth = show(rest, -1).toFixed(2);
   $("lookahead").textContent = Math.round(face.lookahead_ms);
+  // for tests and the curious: draw any parameter vector
+  window.liveFace = { draw: (y) => show(Float32Array.from(y), -2), nParams: face.n_params };
 }
 
 // ------------------------------------------------------------------------------------------ live
