@@ -102,13 +102,32 @@ async def step(url: str, audio: np.ndarray, n: int, *, rate: int, seconds: float
     lookahead, fps = ok[0][3], ok[0][2]
     owed = int((seconds - (lookahead + 100) / 1000) * fps)  # frames whose sound is old enough
     per_p95 = [float(np.percentile(r[0], 95)) if len(r[0]) else float("inf") for r in ok]
-    allv = np.concatenate([r[0] for r in ok])
+    allv = np.concatenate([r[0] for r in ok] + [np.array([np.inf])] * (not any(len(r[0]) for r in ok)))
     bound = lookahead + MARGIN_MS
     realtime = not failed and all(p <= bound for p in per_p95) and all(r[1] >= owed for r in ok)
     return {"sessions": n, "failed": len(failed), "p50": float(np.percentile(allv, 50)),
             "p95": float(np.percentile(allv, 95)), "worst_p95": max(per_p95),
             "min_frames": min(r[1] for r in ok), "owed": owed, "lookahead": lookahead, "bound": bound,
             "realtime": realtime}
+
+
+def matmul_gflops(n: int = 1024) -> float:
+    """Best of 3 one-thread n^3 float32 products, GFLOP/s: how much of the machine is free right now."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    a @ b
+    best = min(_seconds(lambda: a @ b) for _ in range(3))
+    torch.set_num_threads(threads)
+    return 2 * n ** 3 / best / 1e9
+
+
+def _seconds(fn) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
 
 
 def cmd_bench(args) -> int:
@@ -142,18 +161,22 @@ def cmd_bench(args) -> int:
         audio = speech_loop(args.corpus, rate=rate)
         print(f"bench live: {args.model} on {os.cpu_count()} CPUs; look-ahead {face['lookahead_ms']:.0f} ms, "
               f"bound = look-ahead + {MARGIN_MS:.0f} ms; {args.seconds:.0f} s of speech per session and step")
-        print(f"{'sessions':>8s} {'p50 ms':>8s} {'p95 ms':>8s} {'worst p95':>10s} {'frames':>12s} {'batch rows':>10s}  real-time")
+        print(f"{'sessions':>8s} {'p50 ms':>8s} {'p95 ms':>8s} {'worst p95':>10s} {'frames':>12s} {'batch rows':>10s} "
+              f"{'busy':>5s} {'matmul':>7s}  real-time")
         rows, best = [], 0
         for n in counts:
+            mm = matmul_gflops()
             before = json.load(urllib.request.urlopen(base + "/stats"))
+            t_step = time.monotonic()
             r = asyncio.run(step(f"ws://127.0.0.1:{port}/ws", audio, n, rate=rate, seconds=args.seconds))
             after = json.load(urllib.request.urlopen(base + "/stats"))
+            busy = (after["busy_s"] - before["busy_s"]) / (time.monotonic() - t_step)
             steps = after["batches"] - before["batches"]
             rows_per = ((after["mean_batch_rows"] or 0) * after["batches"] - (before["mean_batch_rows"] or 0)
                         * before["batches"]) / max(steps, 1)
             rows.append(r)
             print(f"{n:8d} {r['p50']:8.0f} {r['p95']:8.0f} {r['worst_p95']:10.0f} {r['min_frames']:5d}/{r['owed']:<6d} "
-                  f"{rows_per:10.1f}  {'yes' if r['realtime'] else 'NO'}"
+                  f"{rows_per:10.1f} {busy:5.2f} {mm:7.0f}  {'yes' if r['realtime'] else 'NO'}"
                   + (f" ({r['failed']} sessions failed)" if r["failed"] else ""), flush=True)
             if r["realtime"]:
                 best = n
@@ -165,6 +188,9 @@ def cmd_bench(args) -> int:
                   f"{one['p95'] - one['lookahead']:.0f} ms (bound: + {MARGIN_MS:.0f} ms): "
                   f"{'met' if one['p95'] <= one['bound'] else 'NOT met'}")
         print(f"simultaneous real-time sessions: {best} (the most tested that stayed within the bound)")
+        print("frames: the fewest any session received / the frames its audio was owed; batch rows: network rows "
+              "per forward pass; busy: share of the time the server's batch thread was working; matmul: GFLOP/s "
+              "of a one-thread 1024^3 float32 product in this process just before the step (the machine's state)")
         stats = json.load(urllib.request.urlopen(base + "/stats"))
         print(f"/stats: {json.dumps(stats)}")
     finally:

@@ -61,6 +61,7 @@ class LiveServer:
         self.refused = 0
         self.closed_by_server: dict[str, int] = {}
         self.batch_rows = 0
+        self.busy_s = 0.0  # time the batch thread spent in steps
         self._next_sid = 0
         self.files: OrderedDict[str, dict] = OrderedDict()
         self._file_pool = ThreadPoolExecutor(1, thread_name_prefix="live-file")
@@ -68,6 +69,7 @@ class LiveServer:
 
     def _on_step(self, sessions: int, rows: int, seconds: float) -> None:
         self.batch_rows += rows
+        self.busy_s += seconds
 
     # ------------------------------------------------------------------------------------------ app
     def app(self) -> web.Application:
@@ -113,7 +115,7 @@ class LiveServer:
             "latency_ms_p50": p50, "latency_ms_p95": p95, "latency_reports": self.latency.n,
             "lookahead_ms": round(self.lookahead_ms, 1), "max_sessions": self.limits.max_sessions,
             "refused": self.refused, "closed_by_server": self.closed_by_server,
-            "batches": self.batcher.steps if self.batcher else 0,
+            "batches": self.batcher.steps if self.batcher else 0, "busy_s": round(self.busy_s, 3),
             "mean_batch_rows": round(self.batch_rows / self.batcher.steps, 2) if self.batcher and self.batcher.steps else None,
         })
 
