@@ -126,7 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bind", default="127.0.0.1:8766", metavar="HOST:PORT",
                    help="address to listen on; loopback by default (a public demo goes behind a TLS proxy)")
     p.add_argument("--max-sessions", type=int, default=32, help="live sessions at once; the next is refused")
-    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch threads of the network (one: at live batch sizes a second thread's synchronisation "
+                        "costs more than it gives on a busy machine)")
 
     # ---- experiments and benchmarks ------------------------------------------------------------------
     exp = sub.add_parser("experiment", help="the paper's window grid, MFCC sweep and randomised search")
@@ -157,7 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("model", metavar="MODEL")
     p.add_argument("--sessions", default="1,10,20,25,30,40", help="session counts to try, comma-separated")
     p.add_argument("--seconds", type=float, default=10.0, help="seconds of speech each session streams per step")
-    p.add_argument("--threads", type=int, default=None, help="torch CPU threads of the server")
+    p.add_argument("--threads", type=int, default=1, help="torch threads of the server's network")
     p.add_argument("--stop-early", action="store_true", help="stop at the first count that is not real-time")
     p = _cmd(bsub, "hmmi", "synthesis.models.hmmi.commands:cmd_bench",
              "HMMI on a split, transcript-free and with oracle labels: MSE, correlation, iterations, speed, Figure 3")

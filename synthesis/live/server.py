@@ -319,8 +319,9 @@ def load_server(corpus_dir, model_path, *, limits: Limits = Limits()) -> LiveSer
 def cmd_live(args) -> int:
     import torch
 
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    if args.threads < 1:
+        raise LiveError(f"--threads {args.threads} must be at least 1")
+    torch.set_num_threads(args.threads)
     host, port = parse_bind(args.bind)
     if args.max_sessions < 1:
         raise LiveError(f"--max-sessions {args.max_sessions} must be at least 1")
