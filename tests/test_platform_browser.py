@@ -101,7 +101,7 @@ def sound_check(page, heard=None):
     page.wait_for_selector("text=Sound check")
     assert page.is_disabled("#id_heard")  # nothing to type before the tones have played
     page.get_by_role("button", name="Play the tones").click()
-    page.wait_for_function("!document.getElementById('id_heard').disabled", timeout=15000)
+    wait_until(page, "!document.getElementById('id_heard').disabled", timeout=15000)
     assert page.input_value("#sound-played") == "1"
     tones = int(page.get_attribute("#sound-check", "data-tones"))
     page.fill("#id_heard", str(tones if heard is None else heard(tones)))

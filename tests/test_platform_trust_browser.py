@@ -9,7 +9,8 @@ from collections import defaultdict
 import pytest
 
 from platform_helpers import clip_bytes, manifest_for, media_root, write_bundle  # noqa: F401
-from test_platform_browser import DESKTOP, browser, do_trial, pytestmark, shot, sound_check  # noqa: F401
+from test_platform_browser import (DESKTOP, browser, csp_violations, do_trial, open_page, pytestmark, shot,  # noqa: F401
+                                  sound_check)
 
 
 def study_with_catch(tmp_path, *, sound_check_on: bool):
@@ -24,11 +25,11 @@ def study_with_catch(tmp_path, *, sound_check_on: bool):
     return services.study_update(Study.objects.get(), familiarisation_trials=1, sound_check=sound_check_on)
 
 
-def take_part(browser, url, answers, tmp_path=None):
+def take_part(browser, url, answers, violations, tmp_path=None):
     """A participant in a fresh browser context; ``answers(condition)`` -> "real" or "synthesised"."""
     from evaluation.study.models import Participant
 
-    page = browser.new_context(viewport=DESKTOP).new_page()
+    page = open_page(browser, violations, viewport=DESKTOP)
     page.goto(url)
     page.get_by_label("I have read the above and agree to take part.").check()
     page.get_by_role("button", name="Continue").click()
@@ -46,13 +47,16 @@ def take_part(browser, url, answers, tmp_path=None):
 
 
 @pytest.mark.django_db(transaction=True)
-def test_a_catch_failure_is_flagged_and_left_out_of_the_aggregates(browser, live_server, media_root, tmp_path):
+def test_a_catch_failure_is_flagged_and_left_out_of_the_aggregates(browser, live_server, media_root, tmp_path,
+                                                                    csp_violations):
     from evaluation.study.export import results_files
 
     study = study_with_catch(tmp_path, sound_check_on=False)
     url = f"{live_server.url}/s/trust/"
-    careless = take_part(browser, url, lambda c: "real" if c in ("GT", "catch") else "synthesised", tmp_path)
-    careful = take_part(browser, url, lambda c: "real" if c == "GT" else "synthesised")
+    careless = take_part(browser, url, lambda c: "real" if c in ("GT", "catch") else "synthesised", csp_violations,
+                         tmp_path)
+    careful = take_part(browser, url, lambda c: "real" if c == "GT" else "synthesised", csp_violations)
+    assert csp_violations == []
     files = results_files(study)
     rows = list(csv.DictReader(io.StringIO(files["responses.csv"].decode())))
     assert len(rows) == 2 * 7 and sum(r["condition"] == "catch" for r in rows) == 2
@@ -72,13 +76,14 @@ def test_a_catch_failure_is_flagged_and_left_out_of_the_aggregates(browser, live
 
 
 @pytest.mark.django_db(transaction=True)
-def test_the_sound_check_passes_and_two_failures_end_the_session(browser, live_server, media_root, tmp_path):
+def test_the_sound_check_passes_and_two_failures_end_the_session(browser, live_server, media_root, tmp_path,
+                                                                 csp_violations):
     from evaluation.study import services
     from evaluation.study.models import Participant
 
     study = study_with_catch(tmp_path, sound_check_on=True)
     services.study_update(study, screen_out_code="NOSOUND7")
-    ok = browser.new_context(viewport=DESKTOP).new_page()
+    ok = open_page(browser, csp_violations, viewport=DESKTOP)
     ok.goto(f"{live_server.url}/s/trust/?PROLIFIC_PID=hears")
     ok.get_by_label("I have read the above and agree to take part.").check()
     ok.get_by_role("button", name="Continue").click()
@@ -87,7 +92,7 @@ def test_the_sound_check_passes_and_two_failures_end_the_session(browser, live_s
     ok.wait_for_selector("text=Instructions")
     assert Participant.objects.get(prolific_pid="hears").sound_check_passed_at is not None
 
-    deaf = browser.new_context(viewport=DESKTOP).new_page()
+    deaf = open_page(browser, csp_violations, viewport=DESKTOP)
     deaf.goto(f"{live_server.url}/s/trust/?PROLIFIC_PID=deaf")
     deaf.get_by_label("I have read the above and agree to take part.").check()
     deaf.get_by_role("button", name="Continue").click()
@@ -101,10 +106,12 @@ def test_the_sound_check_passes_and_two_failures_end_the_session(browser, live_s
     assert p.screened_out_at and p.sound_check_failures == 2 and p.trials.count() == 0 and first >= 3
     deaf.goto(f"{live_server.url}/s/trust/trial/")  # no way back in
     assert deaf.url.endswith("/s/trust/screened-out/")
+    assert csp_violations == []  # the sound check's script and the pages keep the site's policy
 
 
 @pytest.mark.django_db(transaction=True)
-def test_the_dashboard_shows_the_mixed_effects_model_and_the_planning_line(browser, live_server, media_root, tmp_path):
+def test_the_dashboard_shows_the_mixed_effects_model_and_the_planning_line(browser, live_server, media_root, tmp_path,
+                                                                          csp_violations):
     import os
     import random
     import shutil
@@ -128,7 +135,7 @@ def test_the_dashboard_shows_the_mixed_effects_model_and_the_planning_line(brows
                    else "real" if rng.random() < realism[t.clip.condition] + bias else "synthesised")
     answer_all(services.participant_start(study=study), lambda t: "real")  # excluded: catch and straight-lining
     get_user_model().objects.create_user("ada", password="lovelace-1843", is_staff=True)
-    page = browser.new_context(viewport={"width": 1180, "height": 900}).new_page()
+    page = open_page(browser, csp_violations, viewport={"width": 1180, "height": 900})
     page.goto(f"{live_server.url}/dashboard/plan/?half_width=5")
     page.fill("#id_username", "ada")
     page.fill("#id_password", "lovelace-1843")
@@ -138,6 +145,7 @@ def test_the_dashboard_shows_the_mixed_effects_model_and_the_planning_line(brows
     assert [line.split(":")[0] for line in lines] == ["GT", "SW-DNN", "HMMI"]
     assert all("±5 points needs" in line and "from 18 participants" in line for line in lines)
     assert "Excluded: 1 participants" in page.inner_text("#exclusions")
+    assert csp_violations == []
     path = tmp_path / "platform-dashboard-analysis.png"
     page.locator("#analysis").screenshot(path=str(path))
     if os.environ.get("PLATFORM_SCREENSHOTS_DIR"):
