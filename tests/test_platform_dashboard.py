@@ -110,7 +110,8 @@ def test_the_dashboard_counts_exclusions_by_reason_and_shows_the_analysis_and_pl
                    lambda t: "synthesised" if t.clip.condition == "catch"
                    else "real" if rng.random() < realism[t.clip.condition] else "synthesised")
     answer_all(services.participant_start(study=study), lambda t: "real")  # catch failure and straight-lining
-    answer_all(services.participant_start(study=study), rt=20)  # rushing
+    answer_all(services.participant_start(study=study),  # rushing, and nothing else: its catch trial passed
+               lambda t: "synthesised" if t.clip.condition == "catch" else ("real", "synthesised")[t.index % 2], rt=20)
     live = staff.get("/dashboard/plan/live/").content.decode()
     assert "Excluded: <strong>2</strong> participants" in live
     assert "catch failures <strong>1</strong>, straight-lining <strong>1</strong>, rushing <strong>1</strong>" in live
