@@ -71,3 +71,9 @@ def test_the_planning_line_uses_the_design_effect_of_the_between_participant_var
     flat = [stats.Response(p, f"s{i}", "X", i % 2) for p in "abcd" for i in range(10)]
     (plan,) = stats.planning(flat, ["X"])
     assert plan.design_effect == pytest.approx(1.0) and plan.participants_needed == math.ceil(z * z * 0.25 / (0.0025 * 10))
+
+
+def test_a_study_whose_answers_separate_gets_no_estimates_and_no_error():
+    # every clip judged real: the MLE of every log-odds is infinite (the export once failed here)
+    responses = [stats.Response(f"p{p}", f"s{s}", c, 1) for p in range(3) for s in range(2) for c in CONDITIONS]
+    assert stats.mixed_effects(responses, conditions=CONDITIONS, real_condition="GT") is None

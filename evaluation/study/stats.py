@@ -318,7 +318,8 @@ def mixed_effects(responses: list[Response], *, conditions: list[str], real_cond
     of the joint density of effects and SDs, which is unbounded as an SD goes to 0: it collapsed to a
     participant SD of 4e-11 (truth 0.8) and covered the real condition's log-odds in 41 of 50 studies.
 
-    None when there is too little to fit (fewer than two participants, sentences or conditions seen).
+    None when there is too little to fit (fewer than two participants, sentences or conditions seen), or
+    when the answers separate (every answer to a condition alike), where the estimates do not exist.
     """
     import numpy as np
     import pandas as pd
@@ -375,11 +376,16 @@ def mixed_effects(responses: list[Response], *, conditions: list[str], real_cond
         _, logdet = np.linalg.slogdet(hessian[k:, k:])  # = log|I + Lambda Z'WZ Lambda|
         return -2 * loglik + c[k:] @ c[k:] + logdet
 
-    with threadpool_limits(1):  # small matrices: BLAS threads only contend (0.8 s one thread, 30 s two, loaded)
-        best = minimize(deviance, x0=np.array([0.5, 0.5]), method="L-BFGS-B", bounds=[(0, 10), (0, 10)])
-        sds = np.abs(best.x)
-        c, hessian, _ = conditional_mode(sds, state["c"])
-    cov = np.linalg.inv(hessian)[:k, :k]
+    try:
+        with threadpool_limits(1):  # small matrices: BLAS threads only contend (0.8 s one thread, 30 s two, loaded)
+            best = minimize(deviance, x0=np.array([0.5, 0.5]), method="L-BFGS-B", bounds=[(0, 10), (0, 10)])
+            sds = np.abs(best.x)
+            c, hessian, _ = conditional_mode(sds, state["c"])
+        cov = np.linalg.inv(hessian)[:k, :k]
+    except np.linalg.LinAlgError:
+        # separation (a condition answered all alike): the log-odds run off to infinity, the fixed effects'
+        # information vanishes and no estimate exists; the analysis says "not enough data" instead
+        return None
     mean = c[:k]
     if not np.isfinite(cov).all():
         return None
