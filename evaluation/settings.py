@@ -6,8 +6,11 @@ once and kept in ``work/site/secret_key``. Variables:
 DEBUG                 "1"/"true" for development only (never on a public server)
 SECRET_KEY            the signing key; without it, the key file in DATA_DIR (made on first use)
 DATA_DIR              where the database, uploaded clips and collected static files live
-DATABASE_URL          postgres://USER:PASSWORD@HOST:PORT/NAME (``?host=/socket/dir`` for a socket);
+DATABASE_URL          postgres://USER:PASSWORD@HOST:PORT/NAME (``?host=/socket/dir`` for a socket), or
+                      sqlite:///relative/to/the/project.sqlite3, sqlite:////absolute/path.sqlite3;
                       unset: SQLite in DATA_DIR
+CLIP_ACCEL_REDIRECT   e.g. /protected-clips/: the front server's internal location over DATA_DIR/media/clips/;
+                      clips are then answered with X-Accel-Redirect (nginx sends the bytes, not Python)
 ALLOWED_HOSTS         comma-separated host names (default: localhost, 127.0.0.1, ::1)
 CSRF_TRUSTED_ORIGINS  comma-separated origins, e.g. https://study.example.org
 SECURE_COOKIES        "1" when served over HTTPS
@@ -18,8 +21,9 @@ from __future__ import annotations
 import os
 import secrets
 from pathlib import Path
-from urllib.parse import parse_qs, unquote, urlsplit
+from urllib.parse import quote, urlsplit
 
+import dj_database_url
 from django.core.exceptions import ImproperlyConfigured
 
 BASE_DIR = Path(__file__).resolve().parent.parent
@@ -56,25 +60,36 @@ def env_list(name: str, default: list[str]) -> list[str]:
     return [item.strip() for item in value.split(",") if item.strip()]
 
 
+# WAL: readers never wait for the writer. IMMEDIATE: a transaction takes the write lock when it begins, so
+# two participants never deadlock upgrading a read lock; the busy timeout makes the second one wait instead
+# of failing with "database is locked".
+SQLITE_OPTIONS = {"init_command": "PRAGMA journal_mode=WAL; PRAGMA synchronous=NORMAL;",
+                  "transaction_mode": "IMMEDIATE", "timeout": 30}
+
+
 def database_from_url(url: str) -> dict:
-    """Django DATABASES entry for ``postgres://user:password@host:port/name[?host=/socket/dir]``."""
-    parts = urlsplit(url)
-    if parts.scheme not in ("postgres", "postgresql"):
-        raise ImproperlyConfigured(f"DATABASE_URL scheme {parts.scheme!r} is not supported (use postgres://)")
-    name = unquote(parts.path.lstrip("/"))
-    if not name:
-        raise ImproperlyConfigured("DATABASE_URL names no database (postgres://user@host/NAME)")
-    query = parse_qs(parts.query)
-    return {
-        "ENGINE": "django.db.backends.postgresql",
-        "NAME": name,
-        "USER": unquote(parts.username or ""),
-        "PASSWORD": unquote(parts.password or ""),
-        "HOST": query.get("host", [unquote(parts.hostname or "")])[0],
-        "PORT": str(parts.port or query.get("port", [""])[0]),
-        "CONN_MAX_AGE": 60,
-        "CONN_HEALTH_CHECKS": True,
-    }
+    """Django DATABASES entry for a DATABASE_URL, read by dj-database-url.
+
+    ``postgres://user:password@host:port/name``, or ``postgres://user@/name?host=/socket/dir&port=N`` for a
+    Unix socket (libpq's form, kept as Django's HOST and PORT); ``sqlite:///path`` (relative to the project)
+    or ``sqlite:////absolute/path``, always with :data:`SQLITE_OPTIONS`.
+    """
+    scheme = urlsplit(url).scheme
+    if scheme not in ("postgres", "postgresql", "sqlite"):
+        raise ImproperlyConfigured(f"DATABASE_URL scheme {scheme!r} is not supported (use postgres:// or sqlite:///)")
+    try:
+        db = dj_database_url.parse(url, conn_max_age=60, conn_health_checks=True)
+    except ValueError as exc:
+        raise ImproperlyConfigured(f"DATABASE_URL {url!r} is not a valid URL: {exc}") from None
+    if db.get("NAME") in (None, "", ":memory:"):
+        example = "sqlite:////path/db.sqlite3" if scheme == "sqlite" else "postgres://user@host/NAME"
+        raise ImproperlyConfigured(f"DATABASE_URL names no database ({example})")
+    options = db.pop("OPTIONS", {})
+    if scheme == "sqlite":
+        return {**db, "NAME": BASE_DIR / db["NAME"], "OPTIONS": {**SQLITE_OPTIONS, **options}}
+    db["HOST"] = str(options.pop("host", db["HOST"]))
+    db["PORT"] = str(options.pop("port", db["PORT"]))
+    return {**db, "OPTIONS": options} if options else db
 
 
 DEBUG = env_bool("DEBUG", False)
@@ -140,23 +155,7 @@ TEMPLATES = [
     },
 ]
 
-if os.environ.get("DATABASE_URL"):
-    DATABASES = {"default": database_from_url(os.environ["DATABASE_URL"])}
-else:
-    DATABASES = {
-        "default": {
-            "ENGINE": "django.db.backends.sqlite3",
-            "NAME": DATA_DIR / "db.sqlite3",
-            "OPTIONS": {
-                # WAL: readers never wait for the writer. IMMEDIATE: a transaction takes the write lock
-                # when it begins, so two participants never deadlock upgrading a read lock; the busy
-                # timeout makes the second one wait instead of failing with "database is locked".
-                "init_command": "PRAGMA journal_mode=WAL; PRAGMA synchronous=NORMAL;",
-                "transaction_mode": "IMMEDIATE",
-                "timeout": 30,
-            },
-        }
-    }
+DATABASES = {"default": database_from_url(os.environ.get("DATABASE_URL") or f"sqlite:///{quote(str(DATA_DIR / 'db.sqlite3'))}")}
 
 DEFAULT_AUTO_FIELD = "django.db.models.BigAutoField"
 
@@ -178,6 +177,10 @@ STATICFILES_DIRS = [BASE_DIR / "static"]
 STATIC_ROOT = DATA_DIR / "static"
 STATIC_ROOT.mkdir(parents=True, exist_ok=True)  # whitenoise warns on every request without it
 MEDIA_ROOT = DATA_DIR / "media"
+CLIP_ACCEL_REDIRECT = os.environ.get("CLIP_ACCEL_REDIRECT", "")
+if CLIP_ACCEL_REDIRECT and not (CLIP_ACCEL_REDIRECT.startswith("/") and CLIP_ACCEL_REDIRECT.endswith("/")):
+    raise ImproperlyConfigured(f"CLIP_ACCEL_REDIRECT={CLIP_ACCEL_REDIRECT!r} must be a location path that "
+                               "starts and ends with / (e.g. /protected-clips/)")
 STORAGES = {
     "default": {"BACKEND": "django.core.files.storage.FileSystemStorage"},
     "staticfiles": {

@@ -41,10 +41,44 @@ def test_database_url_selects_postgresql():
         "django.db.backends.postgresql", "study", "ann", "p@ss", "db.example", "6543")
     socket = site_settings.database_from_url("postgres://postgres@/study?host=/tmp/sock&port=5499")
     assert (socket["HOST"], socket["PORT"]) == ("/tmp/sock", "5499")
+    assert (socket["CONN_MAX_AGE"], socket["CONN_HEALTH_CHECKS"], "OPTIONS" in socket) == (60, True, False)
+    plain = site_settings.database_from_url("postgresql://ann@db.example/study?sslmode=require")
+    assert (plain["HOST"], plain["PORT"], plain["OPTIONS"]) == ("db.example", "", {"sslmode": "require"})
     with pytest.raises(ImproperlyConfigured, match="scheme 'mysql' is not supported"):
         site_settings.database_from_url("mysql://x@y/z")
     with pytest.raises(ImproperlyConfigured, match="names no database"):
         site_settings.database_from_url("postgres://x@y/")
+
+
+def test_database_url_accepts_sqlite_paths_and_keeps_the_sqlite_options():
+    absolute = site_settings.database_from_url("sqlite:////srv/study/db.sqlite3")
+    relative = site_settings.database_from_url("sqlite:///work/other.sqlite3")
+    assert absolute["ENGINE"] == relative["ENGINE"] == "django.db.backends.sqlite3"
+    assert (absolute["NAME"], relative["NAME"]) == (Path("/srv/study/db.sqlite3"),
+                                                      site_settings.BASE_DIR / "work" / "other.sqlite3")
+    assert absolute["OPTIONS"] == relative["OPTIONS"] == {
+        "init_command": "PRAGMA journal_mode=WAL; PRAGMA synchronous=NORMAL;", "transaction_mode": "IMMEDIATE",
+        "timeout": 30}
+    with pytest.raises(ImproperlyConfigured, match=r"names no database \(sqlite:////path/db.sqlite3\)"):
+        site_settings.database_from_url("sqlite://")
+
+
+def test_a_sqlite_database_url_opens_that_file_in_wal_mode(tmp_path):
+    db = tmp_path / "elsewhere" / "study db.sqlite3"
+    db.parent.mkdir()
+    run = django_eval({"DATA_DIR": str(tmp_path / "site"), "DATABASE_URL": f"sqlite:///{db}"}, (
+        "from django.db import connection; c = connection.cursor(); c.execute('PRAGMA journal_mode');"
+        "print(c.fetchone()[0]); c.execute('PRAGMA busy_timeout'); print(c.fetchone()[0]);"
+        "print(connection.settings_dict['OPTIONS']['transaction_mode'])"))
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ["wal", "30000", "IMMEDIATE"]
+    assert db.is_file() and not (tmp_path / "site" / "db.sqlite3").exists()
+
+
+def test_a_bad_clip_accel_location_stops_the_site_with_its_name(tmp_path):
+    run = django_eval({"DATA_DIR": str(tmp_path), "CLIP_ACCEL_REDIRECT": "protected-clips"},
+                      "from django.conf import settings; settings.CLIP_ACCEL_REDIRECT")
+    assert run.returncode != 0 and "CLIP_ACCEL_REDIRECT='protected-clips' must be a location path" in run.stderr
 
 
 def test_sqlite_runs_in_wal_mode_with_immediate_transactions_and_a_private_key(tmp_path):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import re
 
+from django.conf import settings
 from django.http import Http404, HttpRequest, HttpResponse, StreamingHttpResponse
 from django.shortcuts import get_object_or_404, redirect, render
 from django.urls import reverse
@@ -150,14 +151,23 @@ RANGE = re.compile(r"^bytes=(\d*)-(\d*)$")
 
 @require_safe
 def clip(request: HttpRequest, token: str) -> HttpResponse:
-    """A clip by its opaque token, with single-range ``Range: bytes=a-b`` support (206 / 416)."""
+    """A clip by its opaque token, with single-range ``Range: bytes=a-b`` support (206 / 416).
+
+    With ``CLIP_ACCEL_REDIRECT`` set, the answer is an empty one naming the file for the front server
+    (``X-Accel-Redirect: /protected-clips/<token>.mp4``), which sends the bytes and the ranges itself.
+    """
     clip = Clip.objects.filter(token=token).first()
+    headers = {"Accept-Ranges": "bytes", "Cache-Control": "private, max-age=3600",
+               "X-Content-Type-Options": "nosniff"}
+    if clip is not None and settings.CLIP_ACCEL_REDIRECT:
+        # no stat here: the clips may live on storage that only the front server mounts
+        response = HttpResponse(content_type="video/mp4", headers=headers)
+        response["X-Accel-Redirect"] = f"{settings.CLIP_ACCEL_REDIRECT}{clip.path.name}"
+        return response
     if clip is None or not clip.path.is_file():
         raise Http404("no such clip")
     size = clip.path.stat().st_size
     header = request.headers.get("Range", "").strip()
-    headers = {"Accept-Ranges": "bytes", "Cache-Control": "private, max-age=3600",
-               "X-Content-Type-Options": "nosniff"}
     match = RANGE.match(header) if header else None
     if header and header.startswith("bytes=") and match is None:
         match = None  # several ranges, or malformed: answer with the whole file, as RFC 9110 allows
