@@ -1,32 +1,51 @@
-"""Bounded load test of the study site on loopback, against the production server (manage.py serve:
-gunicorn + whitenoise), with SQLite and with PostgreSQL.
+"""Load test of the study site on loopback, against the production stack, with SQLite and PostgreSQL.
 
-Each simulated participant is one thread with its own keep-alive connection and cookies: consent page,
-consent, then for every trial the trial page and the answer (one answer in every 20 is sent twice, as a
-double click would), then the completion page. Afterwards the database must hold exactly
-participants x trials answers, every participant finished: none lost, none duplicated.
+Two modes:
 
-    .venv/bin/python tests/platform_loadtest.py [--participants 200] [--sentences 20] [--database sqlite postgres]
+closed  every participant asks for its next page the moment the last answer came back (no pause, no
+        clips): the saturation figure. Run at several client counts to find the knee, the request rate
+        past which more clients bring only longer waits.
+paced   open loop, what the participants of a real study do: N arrive evenly over --arrival-s (60 s), and
+        each answers one trial about every --period-s (4 s, jittered by an eighth): the trial page, its
+        clip fetched in full (as the browser's <video preload="auto"> does), then the answer when its
+        time comes, whether the server was quick or slow. One answer in 20 is sent twice (a double click).
 
-Not part of the test suite (it takes minutes); its numbers go in the README.
+The server is ``manage.py serve`` (gunicorn); with --front nginx (the default when nginx is installed)
+nginx stands in front as docs/capacity.md deploys it: clips by X-Accel-Redirect, at most --max-inflight
+requests in the app at once, the rest answered 503 with Retry-After at once. The client honours
+Retry-After and retries (an answer is idempotent: the site keeps the first). Afterwards the database must
+hold exactly the answers the server acknowledged, each once, and (when nothing gave up) every
+participant finished: none lost, none duplicated.
+
+The client is one asyncio process with aiohttp: one session (cookie jar, keep-alive pool) per
+participant, as a browser has, for a fraction of the CPU a thread per participant costs, so that the
+load generator takes little from the server it measures; its CPU share is reported.
+
+    .venv/bin/python tests/platform_loadtest.py paced --participants 200 1000 --database sqlite postgres
+    .venv/bin/python tests/platform_loadtest.py closed --participants 10 25 50 100 200 --database sqlite
+
+Not part of the test suite (it takes minutes); its numbers go in docs/capacity.md.
 """
 from __future__ import annotations
 
 import argparse
-import http.client
+import asyncio
+import collections
 import json
 import os
+import random
 import re
+import resource
 import signal
 import socket
-import statistics
 import subprocess
 import sys
 import tempfile
-import threading
 import time
-from contextlib import ExitStack
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
+
+import aiohttp
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
@@ -34,74 +53,103 @@ sys.path.insert(0, str(ROOT))
 
 CSRF = re.compile(r'name="csrfmiddlewaretoken" value="([^"]+)"')
 TRIAL = re.compile(r"Trial (\d+) of (\d+)")
+CLIP = re.compile(r'<video id="clip" src="([^"]+)"')
+TRIES = 12  # a request is given up after this many 503s or failures (about 25 s of retrying)
+KINDS = ("page", "clip", "answer")
 
 
-class Participant(threading.Thread):
-    def __init__(self, port: int, slug: str, start_gate: threading.Event):
-        super().__init__(daemon=True)
-        self.port, self.slug, self.gate = port, slug, start_gate
-        self.cookies: dict[str, str] = {}
-        self.submit_s: list[float] = []
+class GaveUp(Exception):
+    pass
+
+
+class Stats:
+    """What the client saw: latencies of answered requests (s) by kind, and every other outcome."""
+
+    def __init__(self):
+        self.latency = collections.defaultdict(list)  # page, clip (first byte), clip_full, answer, consent
+        self.outcomes = collections.Counter()  # "answer 503", "page ServerTimeoutError", ...
+        self.lag = []  # how late each answer went out after its scheduled time (s)
         self.requests = 0
-        self.error: str | None = None
-        self.answered = 0
+        self.consented = self.acknowledged = self.finished = 0
+        self.errors = []
 
-    def request(self, method: str, path: str, body: dict | None = None) -> tuple[int, str, dict]:
-        headers = {"Cookie": "; ".join(f"{k}={v}" for k, v in self.cookies.items()), "Host": "127.0.0.1"}
-        data = None
-        if body is not None:
-            from urllib.parse import urlencode
 
-            data = urlencode(body)
-            headers["Content-Type"] = "application/x-www-form-urlencoded"
-        for attempt in range(3):
+class Participant:
+    def __init__(self, base: str, slug: str, stats: Stats, *, fetch_clip: bool, period_s: float, rng: random.Random):
+        self.base, self.slug, self.stats = base, slug, stats
+        self.fetch_clip, self.period_s, self.rng = fetch_clip, period_s, rng
+
+    async def send(self, http: aiohttp.ClientSession, kind: str, method: str, path: str, data=None):
+        """One request with the retries a well-behaved client makes; returns (status, text, headers)."""
+        loop = asyncio.get_running_loop()
+        for attempt in range(TRIES):
+            t0 = loop.time()
             try:
-                self.conn.request(method, path, body=data, headers=headers)
-                r = self.conn.getresponse()
-                text = r.read().decode("utf-8", "replace")
-                break
-            except (ConnectionError, http.client.HTTPException, socket.timeout):
-                self.conn.close()  # the server closed an idle keep-alive connection: reconnect
-                self.conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=60)
-                if attempt == 2:
-                    raise
-        self.requests += 1
-        for name, value in r.getheaders():
-            if name.lower() == "set-cookie":
-                k, v = value.split(";", 1)[0].split("=", 1)
-                self.cookies[k] = v
-        return r.status, text, dict(r.getheaders())
+                async with http.request(method, self.base + path, data=data, allow_redirects=False) as r:
+                    if r.status in (502, 503, 504):  # the front server says: not now, try again
+                        self.stats.outcomes[f"{kind} {r.status}"] += 1
+                        wait = float(r.headers.get("Retry-After", "1"))
+                        await r.read()
+                    elif kind == "clip":
+                        first = await r.content.readany()
+                        self.stats.latency["clip"].append(loop.time() - t0)
+                        size = len(first) + len(await r.content.read())
+                        self.stats.latency["clip_full"].append(loop.time() - t0)
+                        if r.status != 200 or size != int(r.headers["Content-Length"]):
+                            raise GaveUp(f"clip: {r.status}, {size} of {r.headers.get('Content-Length')} bytes")
+                        return r.status, "", r.headers
+                    else:
+                        text = await r.text()
+                        self.stats.latency[kind].append(loop.time() - t0)
+                        return r.status, text, r.headers
+            except (aiohttp.ClientError, asyncio.TimeoutError) as exc:
+                self.stats.outcomes[f"{kind} {type(exc).__name__}"] += 1
+                wait = 1.0
+            finally:
+                self.stats.requests += 1
+            await asyncio.sleep(wait * self.rng.uniform(0.5, 1.5))  # spread the retries out
+        raise GaveUp(f"{kind} {path}: no answer after {TRIES} tries")
 
-    def run(self):
-        self.conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=60)
-        self.gate.wait()
-        try:
-            status, page, _ = self.request("GET", f"/s/{self.slug}/")
-            assert status == 200, f"consent page: {status}"
-            token = CSRF.search(page).group(1)
-            status, _, headers = self.request("POST", f"/s/{self.slug}/", {"csrfmiddlewaretoken": token, "consent": "yes"})
-            assert status == 302, f"consent: {status}"
-            while True:
-                status, page, headers = self.request("GET", f"/s/{self.slug}/trial/")
-                if status == 302 and headers.get("Location", "").endswith("/done/"):
-                    break
-                assert status == 200, f"trial page: {status}"
-                number = int(TRIAL.search(page).group(1))
-                form = {"csrfmiddlewaretoken": CSRF.search(page).group(1), "index": number,
-                        "response": "real" if hash((id(self), number)) % 2 else "synthesised",
-                        "rt_ms": 300 + number, "played": "1"}
-                for _ in range(2 if number % 20 == 7 else 1):  # now and then a double click
-                    t0 = time.perf_counter()
-                    status, _, _ = self.request("POST", f"/s/{self.slug}/trial/", form)
-                    self.submit_s.append(time.perf_counter() - t0)
-                    assert status == 302, f"answer {number}: {status}"
-                self.answered += 1
-            status, page, _ = self.request("GET", f"/s/{self.slug}/done/")
-            assert status == 200 and "completion-code" in page, f"done page: {status}"
-        except Exception as exc:  # reported, and the run fails
-            self.error = f"{type(exc).__name__}: {exc}"
-        finally:
-            self.conn.close()
+    async def run(self, start_at: float):
+        loop = asyncio.get_running_loop()
+        await asyncio.sleep(max(0.0, start_at - loop.time()))
+        jar = aiohttp.CookieJar(unsafe=True)  # cookies for 127.0.0.1, an IP address
+        async with aiohttp.ClientSession(cookie_jar=jar, connector=aiohttp.TCPConnector(limit=2),
+                                         timeout=aiohttp.ClientTimeout(total=30)) as http:
+            try:
+                await self.session(http, loop)
+            except Exception as exc:  # reported, and the run fails
+                self.stats.errors.append(f"{type(exc).__name__}: {exc}")
+
+    async def session(self, http, loop):
+        status, page, _ = await self.send(http, "page", "GET", f"/s/{self.slug}/")
+        assert status == 200, f"consent page: {status}"
+        status, _, _ = await self.send(http, "consent", "POST", f"/s/{self.slug}/",
+                                       {"csrfmiddlewaretoken": CSRF.search(page).group(1), "consent": "yes"})
+        assert status == 302, f"consent: {status}"
+        self.stats.consented += 1
+        due = loop.time()
+        while True:
+            status, page, headers = await self.send(http, "page", "GET", f"/s/{self.slug}/trial/")
+            if status == 302 and headers.get("Location", "").endswith("/done/"):
+                break
+            assert status == 200, f"trial page: {status}"
+            number = int(TRIAL.search(page).group(1))
+            if self.fetch_clip:
+                await self.send(http, "clip", "GET", CLIP.search(page).group(1))
+            form = {"csrfmiddlewaretoken": CSRF.search(page).group(1), "index": number,
+                    "response": self.rng.choice(["real", "synthesised"]), "rt_ms": 300 + number, "played": "1"}
+            if self.period_s:
+                due += self.period_s * self.rng.uniform(0.875, 1.125)
+                await asyncio.sleep(max(0.0, due - loop.time()))
+                self.stats.lag.append(max(0.0, loop.time() - due))
+            for _ in range(2 if number % 20 == 7 else 1):  # now and then a double click
+                status, _, _ = await self.send(http, "answer", "POST", f"/s/{self.slug}/trial/", form)
+                assert status == 302, f"answer {number}: {status}"
+            self.stats.acknowledged += 1
+        status, page, _ = await self.send(http, "page", "GET", f"/s/{self.slug}/done/")
+        assert status == 200 and "completion-code" in page, f"done page: {status}"
+        self.stats.finished += 1
 
 
 def free_port() -> int:
@@ -110,90 +158,197 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def manage(env, *args, capture=True) -> str:
-    run = subprocess.run([sys.executable, "manage.py", *args], cwd=ROOT, env=env, capture_output=capture, text=True)
+def wait_for_port(port: int):
+    for _ in range(600):
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            return
+        except OSError:
+            time.sleep(0.1)
+    raise SystemExit(f"nothing listens on port {port}")
+
+
+def manage(env, *args) -> str:
+    run = subprocess.run([sys.executable, "manage.py", *args], cwd=ROOT, env=env, capture_output=True, text=True)
     if run.returncode:
         raise SystemExit(f"manage.py {' '.join(args)} failed:\n{run.stdout}\n{run.stderr}")
     return run.stdout
 
 
-def run_once(database: str, participants: int, sentences: int, workers: int, threads: int) -> dict:
+def busy_jiffies() -> tuple[int, int]:
+    """(busy, total) CPU jiffies of the whole machine since boot, all cores."""
+    fields = [int(x) for x in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    idle = fields[3] + fields[4]  # idle + iowait
+    return sum(fields) - idle, sum(fields)
+
+
+def tree_cpu_s(pids: list[int]) -> float:
+    """CPU seconds (user + system) of these processes and all their descendants, living ones only."""
+    parent, cpu = {}, {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        pid = int(stat.parent.name)
+        parent[pid], cpu[pid] = int(fields[1]), int(fields[11]) + int(fields[12])
+    total, todo = 0, list(pids)
+    while todo:
+        pid = todo.pop()
+        total += cpu.get(pid, 0)
+        todo += [child for child, p in parent.items() if p == pid]
+    return total / os.sysconf("SC_CLK_TCK")
+
+
+def background_busy(seconds: float = 5.0) -> float:
+    """The share of the machine's CPU (all cores) used by others while we do nothing."""
+    b0, t0 = busy_jiffies()
+    time.sleep(seconds)
+    b1, t1 = busy_jiffies()
+    return (b1 - b0) / max(1, t1 - t0)
+
+
+@contextmanager
+def study_site(database: str, sentences: int, front: str, workers: int, threads: int, max_inflight: int,
+               clip_seconds: float):
+    """A fresh site with one open study ``load``; yields (base URL, env, server pids)."""
     from platform_helpers import manifest_for, write_bundle
+    from platform_nginx import ACCEL_LOCATION, temporary_nginx
     from platform_pg import temporary_postgres
 
     with ExitStack() as stack:
         tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="loadtest-")))
+        os.chmod(tmp, 0o755)  # nginx's worker reads the clips
         env = {**os.environ, "DATA_DIR": str(tmp / "site"), "SECRET_KEY": "load-test-only", "DEBUG": "0",
                "ALLOWED_HOSTS": "127.0.0.1"}
         env.pop("DATABASE_URL", None)
+        if front == "nginx":
+            env["CLIP_ACCEL_REDIRECT"] = ACCEL_LOCATION
         if database == "postgres":
             env["DATABASE_URL"] = stack.enter_context(temporary_postgres(port=free_port()))
-        bundle = write_bundle(tmp / "bundle.zip", manifest_for(sentences, prefix="load"))
+        bundle = write_bundle(tmp / "bundle.zip", manifest_for(sentences, prefix="load"), seconds=clip_seconds, size=256)
         manage(env, "migrate", "-v", "0")
         manage(env, "import_sentence_set", str(bundle), "--study", "load", "--open")
         port = free_port()
         server = subprocess.Popen([sys.executable, "manage.py", "serve", "--bind", f"127.0.0.1:{port}",
                                    "--workers", str(workers), "--threads", str(threads)],
-                                  cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                  cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                   start_new_session=True)
         stack.callback(lambda: (os.killpg(server.pid, signal.SIGTERM), server.wait(20)))
-        for _ in range(300):
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=1).close()
-                break
-            except OSError:
-                time.sleep(0.1)
-        gate = threading.Event()
-        people = [Participant(port, "load", gate) for _ in range(participants)]
-        for p in people:
-            p.start()
-        t0 = time.perf_counter()
-        gate.set()
-        for p in people:
-            p.join()
-        elapsed = time.perf_counter() - t0
-        counts = json.loads(manage(env, "shell", "-v", "0", "-c", (
-            "import json; from evaluation.study.models import Trial, Participant;"
-            "from django.db.models import Count;"
-            "answered = Trial.objects.exclude(response='');"
-            "per = list(answered.values('participant').annotate(n=Count('id')).values_list('n', flat=True));"
-            "print(json.dumps({'participants': Participant.objects.count(),"
-            " 'finished': Participant.objects.filter(completed_at__isnull=False).count(),"
-            " 'answered': answered.count(), 'trials': Trial.objects.count(), 'per_participant': sorted(set(per))}))"))
-                            .strip().splitlines()[-1])
-    lat = sorted(x for p in people for x in p.submit_s)
-    errors = [p.error for p in people if p.error]
+        wait_for_port(port)
+        pids = [server.pid]
+        if front == "nginx":
+            front_port = free_port()
+            pids.append(stack.enter_context(temporary_nginx(port=front_port, app_port=port, max_inflight=max_inflight,
+                                                            clips_dir=tmp / "site" / "media" / "clips")))
+            port = front_port
+        yield f"http://127.0.0.1:{port}", env, pids
+
+
+def database_counts(env) -> dict:
+    return json.loads(manage(env, "shell", "-v", "0", "-c", (
+        "import json; from evaluation.study.models import Trial, Participant;"
+        "from django.db.models import Count;"
+        "answered = Trial.objects.exclude(response='');"
+        "per = list(answered.values('participant').annotate(n=Count('id')).values_list('n', flat=True));"
+        "print(json.dumps({'participants': Participant.objects.count(),"
+        " 'finished': Participant.objects.filter(completed_at__isnull=False).count(),"
+        " 'answered': answered.count(), 'trials': Trial.objects.count(), 'per_participant': sorted(set(per))}))"))
+        .strip().splitlines()[-1])
+
+
+def percentiles_ms(values: list[float]) -> dict:
+    if not values:
+        return {"n": 0}
+    values = sorted(values)
+    at = lambda q: round(1000 * values[min(len(values) - 1, int(q * len(values)))], 1)  # noqa: E731
+    return {"n": len(values), "p50": at(0.50), "p95": at(0.95), "p99": at(0.99), "max": round(1000 * values[-1], 1)}
+
+
+async def drive(base: str, n: int, *, arrival_s: float, period_s: float, fetch_clip: bool, seed: int) -> Stats:
+    stats = Stats()
+    loop = asyncio.get_running_loop()
+    t0 = loop.time() + 0.5
+    rng = random.Random(seed)
+    people = [Participant(base, "load", stats, fetch_clip=fetch_clip, period_s=period_s,
+                          rng=random.Random(rng.random())) for _ in range(n)]
+    await asyncio.gather(*(p.run(t0 + i * arrival_s / n) for i, p in enumerate(people)))
+    return stats
+
+
+def run_once(mode: str, database: str, participants: int, args) -> dict:
+    paced = mode == "paced"
+    with study_site(database, args.sentences, args.front, args.workers, args.threads, args.max_inflight,
+                    args.clip_seconds) as (base, env, server_pids):
+        others = background_busy()
+        b0, c0 = busy_jiffies()
+        me0, server0, w0 = resource.getrusage(resource.RUSAGE_SELF), tree_cpu_s(server_pids), time.perf_counter()
+        stats = asyncio.run(drive(base, participants, arrival_s=args.arrival_s if paced else 0,
+                                  period_s=args.period_s if paced else 0, fetch_clip=paced, seed=participants))
+        wall = time.perf_counter() - w0
+        me1, server1, (b1, c1) = resource.getrusage(resource.RUSAGE_SELF), tree_cpu_s(server_pids), busy_jiffies()
+        db = database_counts(env)
+    client_cpu = (me1.ru_utime + me1.ru_stime) - (me0.ru_utime + me0.ru_stime)
+    machine_cpu = (b1 - b0) / os.sysconf("SC_CLK_TCK")
+    trials = args.sentences * 3
+    expected = {"participants": stats.consented, "answered": stats.acknowledged}
+    nothing_lost = db["participants"] == stats.consented and db["answered"] == stats.acknowledged
+    everyone_done = (not stats.errors and stats.finished == participants and db["finished"] == participants
+                     and db["per_participant"] == [trials])
     return {
-        "database": database, "participants": participants, "trials_each": sentences * 3,
-        "seconds": round(elapsed, 1), "requests": sum(p.requests for p in people),
-        "requests_per_s": round(sum(p.requests for p in people) / elapsed, 1),
-        "submits": len(lat), "submit_p50_ms": round(1000 * statistics.median(lat), 1) if lat else None,
-        "submit_p95_ms": round(1000 * lat[int(0.95 * (len(lat) - 1))], 1) if lat else None,
-        "submit_max_ms": round(1000 * lat[-1], 1) if lat else None,
-        "errors": errors[:5], "n_errors": len(errors), "db": counts,
-        "ok": (not errors and counts["participants"] == participants and counts["finished"] == participants
-               and counts["answered"] == participants * sentences * 3 and counts["per_participant"] == [sentences * 3]),
+        "mode": mode, "database": database, "front": args.front, "participants": participants, "trials_each": trials,
+        "seconds": round(wall, 1), "requests": stats.requests, "requests_per_s": round(stats.requests / wall, 1),
+        **{kind: percentiles_ms(stats.latency[kind]) for kind in (*KINDS, "clip_full")},
+        "answer_lag": percentiles_ms(stats.lag), "outcomes": dict(stats.outcomes),
+        "gave_up": len(stats.errors), "errors": stats.errors[:5],
+        "cpu": {"cores": os.cpu_count(), "others_before_pct": round(100 * others, 1),
+                "machine_busy_pct": round(100 * (b1 - b0) / max(1, c1 - c0), 1),
+                "client_pct_of_core": round(100 * client_cpu / wall, 1),
+                "client_share_pct": round(100 * client_cpu / max(machine_cpu, 1e-9), 1),
+                "server_share_pct": round(100 * (server1 - server0) / max(machine_cpu, 1e-9), 1)},
+        "db": db, "acknowledged": expected, "nothing_lost_or_duplicated": nothing_lost,
+        "everyone_finished": everyone_done, "ok": nothing_lost and everyone_done,
     }
 
 
+def summary(r: dict) -> str:
+    lat = " ".join(f"{k} p50/p95/p99 {r[k].get('p50')}/{r[k].get('p95')}/{r[k].get('p99')} ms" for k in KINDS if r[k]["n"])
+    shed = sum(v for k, v in r["outcomes"].items() if k.endswith(" 503"))
+    return (f"{r['mode']} {r['database']} via {r['front']}: {r['participants']} participants x {r['trials_each']} trials "
+            f"in {r['seconds']} s, {r['requests_per_s']} req/s; {lat}; 503s {shed}, other failures "
+            f"{sum(r['outcomes'].values()) - shed}, gave up {r['gave_up']}; answers stored {r['db']['answered']} of "
+            f"{r['acknowledged']['answered']} acknowledged; client {r['cpu']['client_pct_of_core']}% of a core "
+            f"({r['cpu']['client_share_pct']}% of the CPU used), others {r['cpu']['others_before_pct']}% before; "
+            f"{'OK' if r['ok'] else 'NOT OK' if not r['nothing_lost_or_duplicated'] else 'nothing lost, not all finished'}")
+
+
 def main() -> int:
+    from platform_nginx import nginx_binary
+
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--participants", type=int, default=200)
-    ap.add_argument("--sentences", type=int, default=20, help="sentences x 3 conditions = trials each (default 60)")
+    ap.add_argument("mode", choices=["paced", "closed"])
+    ap.add_argument("--participants", type=int, nargs="+", default=[200])
+    ap.add_argument("--sentences", type=int, default=10, help="sentences x 3 conditions = trials each (default 30)")
     ap.add_argument("--database", nargs="+", default=["sqlite", "postgres"], choices=["sqlite", "postgres"])
+    ap.add_argument("--front", choices=["nginx", "gunicorn"], default="nginx" if nginx_binary() else "gunicorn")
     ap.add_argument("--workers", type=int, default=3)
     ap.add_argument("--threads", type=int, default=8)
+    ap.add_argument("--max-inflight", type=int, default=48, help="requests nginx lets into the app at once")
+    ap.add_argument("--arrival-s", type=float, default=60.0, help="paced: participants arrive over this time")
+    ap.add_argument("--period-s", type=float, default=4.0, help="paced: seconds between one participant's answers")
+    ap.add_argument("--clip-seconds", type=float, default=3.0)
+    ap.add_argument("--json", type=Path, help="append each result as one JSON line to this file")
     args = ap.parse_args()
     ok = True
     for database in args.database:
-        result = run_once(database, args.participants, args.sentences, args.workers, args.threads)
-        ok &= result["ok"]
-        print(json.dumps(result), flush=True)
-        print(f"{database}: {result['participants']} participants x {result['trials_each']} trials in "
-              f"{result['seconds']} s; submit p50 {result['submit_p50_ms']} ms, p95 {result['submit_p95_ms']} ms; "
-              f"{result['requests_per_s']} req/s; answers stored {result['db']['answered']} "
-              f"(expected {result['participants'] * result['trials_each']}); "
-              f"{'OK' if result['ok'] else 'FAILED'}", flush=True)
+        for n in args.participants:
+            result = run_once(args.mode, database, n, args)
+            ok &= result["nothing_lost_or_duplicated"]
+            print(json.dumps(result), flush=True)
+            print(summary(result), flush=True)
+            if args.json:
+                with args.json.open("a") as f:
+                    f.write(json.dumps(result) + "\n")
     return 0 if ok else 1
 
 
