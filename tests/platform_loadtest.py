@@ -209,9 +209,9 @@ def background_busy(seconds: float = 5.0) -> float:
 
 
 @contextmanager
-def study_site(database: str, sentences: int, front: str, workers: int, threads: int, max_inflight: int,
+def study_site(database: str, sentences: int, front: str, *, workers: int, threads: int, max_inflight: int,
                clip_seconds: float):
-    """A fresh site with one open study ``load``; yields (base URL, env, server pids)."""
+    """A fresh site with open studies ``warm`` and ``load``; yields (base URL, env, server pids)."""
     from platform_helpers import manifest_for, write_bundle
     from platform_nginx import ACCEL_LOCATION, temporary_nginx
     from platform_pg import temporary_postgres
@@ -228,7 +228,8 @@ def study_site(database: str, sentences: int, front: str, workers: int, threads:
             env["DATABASE_URL"] = stack.enter_context(temporary_postgres(port=free_port()))
         bundle = write_bundle(tmp / "bundle.zip", manifest_for(sentences, prefix="load"), seconds=clip_seconds, size=256)
         manage(env, "migrate", "-v", "0")
-        manage(env, "import_sentence_set", str(bundle), "--study", "load", "--open")
+        for slug in ("warm", "load"):  # "warm" takes the warm-up participants, away from the counts
+            manage(env, "import_sentence_set", str(bundle), "--study", slug, "--open")
         port = free_port()
         server = subprocess.Popen([sys.executable, "manage.py", "serve", "--bind", f"127.0.0.1:{port}",
                                    "--workers", str(workers), "--threads", str(threads)],
@@ -249,11 +250,12 @@ def database_counts(env) -> dict:
     return json.loads(manage(env, "shell", "-v", "0", "-c", (
         "import json; from evaluation.study.models import Trial, Participant;"
         "from django.db.models import Count;"
-        "answered = Trial.objects.exclude(response='');"
+        "answered = Trial.objects.filter(participant__study__slug='load').exclude(response='');"
         "per = list(answered.values('participant').annotate(n=Count('id')).values_list('n', flat=True));"
-        "print(json.dumps({'participants': Participant.objects.count(),"
-        " 'finished': Participant.objects.filter(completed_at__isnull=False).count(),"
-        " 'answered': answered.count(), 'trials': Trial.objects.count(), 'per_participant': sorted(set(per))}))"))
+        "people = Participant.objects.filter(study__slug='load');"
+        "print(json.dumps({'participants': people.count(),"
+        " 'finished': people.filter(completed_at__isnull=False).count(), 'answered': answered.count(),"
+        " 'trials': Trial.objects.filter(participant__study__slug='load').count(), 'per_participant': sorted(set(per))}))"))
         .strip().splitlines()[-1])
 
 
@@ -265,12 +267,12 @@ def percentiles_ms(values: list[float]) -> dict:
     return {"n": len(values), "p50": at(0.50), "p95": at(0.95), "p99": at(0.99), "max": round(1000 * values[-1], 1)}
 
 
-async def drive(base: str, n: int, *, arrival_s: float, period_s: float, fetch_clip: bool, seed: int) -> Stats:
+async def drive(base: str, slug: str, n: int, *, arrival_s: float, period_s: float, fetch_clip: bool, seed: int) -> Stats:
     stats = Stats()
     loop = asyncio.get_running_loop()
     t0 = loop.time() + 0.5
     rng = random.Random(seed)
-    people = [Participant(base, "load", stats, fetch_clip=fetch_clip, period_s=period_s,
+    people = [Participant(base, slug, stats, fetch_clip=fetch_clip, period_s=period_s,
                           rng=random.Random(rng.random())) for _ in range(n)]
     await asyncio.gather(*(p.run(t0 + i * arrival_s / n) for i, p in enumerate(people)))
     return stats
@@ -278,12 +280,14 @@ async def drive(base: str, n: int, *, arrival_s: float, period_s: float, fetch_c
 
 def run_once(mode: str, database: str, participants: int, args) -> dict:
     paced = mode == "paced"
-    with study_site(database, args.sentences, args.front, args.workers, args.threads, args.max_inflight,
-                    args.clip_seconds) as (base, env, server_pids):
+    with study_site(database, args.sentences, args.front, workers=args.workers, threads=args.threads,
+                    max_inflight=args.max_inflight, clip_seconds=args.clip_seconds) as (base, env, server_pids):
+        # every worker past its first requests (imports, templates, connections) before anything is measured
+        asyncio.run(drive(base, "warm", 4 * args.workers, arrival_s=0, period_s=0, fetch_clip=True, seed=0))
         others = background_busy()
         b0, c0 = busy_jiffies()
         me0, server0, w0 = resource.getrusage(resource.RUSAGE_SELF), tree_cpu_s(server_pids), time.perf_counter()
-        stats = asyncio.run(drive(base, participants, arrival_s=args.arrival_s if paced else 0,
+        stats = asyncio.run(drive(base, "load", participants, arrival_s=args.arrival_s if paced else 0,
                                   period_s=args.period_s if paced else 0, fetch_clip=paced, seed=participants))
         wall = time.perf_counter() - w0
         me1, server1, (b1, c1) = resource.getrusage(resource.RUSAGE_SELF), tree_cpu_s(server_pids), busy_jiffies()

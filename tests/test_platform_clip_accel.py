@@ -1,11 +1,16 @@
 """With CLIP_ACCEL_REDIRECT set, the clip view sends no clip bytes: an empty answer whose X-Accel-Redirect
-names the opaque file for nginx's internal location; an unknown token is still a 404."""
+names the opaque file for nginx's internal location; an unknown token is still a 404. Behind a real nginx
+the participant gets the bytes and the ranges, and the files themselves are not reachable by name."""
 from __future__ import annotations
+
+import http.client
+from pathlib import Path
 
 import pytest
 
 from evaluation.study.models import Clip
 from platform_helpers import make_study, media_root  # noqa: F401
+from platform_nginx import nginx_binary
 
 pytestmark = pytest.mark.django_db
 
@@ -36,3 +41,31 @@ def test_without_the_setting_python_sends_the_bytes(client, clip, settings):
     settings.CLIP_ACCEL_REDIRECT = ""
     r = client.get(f"/clip/{clip.token}/")
     assert "X-Accel-Redirect" not in r and b"".join(r.streaming_content) == clip.path.read_bytes()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(nginx_binary() is None, reason="no nginx binary (apt-get install -y nginx-light)")
+def test_nginx_sends_the_clip_the_app_names_and_hides_the_files():
+    from platform_loadtest import study_site
+
+    with study_site("sqlite", 1, "nginx", workers=1, threads=2, max_inflight=8, clip_seconds=0.4) as (base, env, _):
+        port = int(base.rsplit(":", 1)[1])
+        clip = next((Path(env["DATA_DIR"]) / "media" / "clips").iterdir())
+        data = clip.read_bytes()
+        status, headers, body = get(port, f"/clip/{clip.stem}/")
+        assert status == 200 and body == data and "X-Accel-Redirect" not in headers
+        assert headers["Content-Type"] == "video/mp4" and headers["X-Content-Type-Options"] == "nosniff"
+        assert "ETag" in headers and "Last-Modified" in headers  # nginx's own file answer, not Python's stream
+        status, headers, body = get(port, f"/clip/{clip.stem}/", {"Range": "bytes=5-24"})
+        assert status == 206 and body == data[5:25] and headers["Content-Range"] == f"bytes 5-24/{len(data)}"
+        assert get(port, f"/protected-clips/{clip.name}")[0] == 404  # internal: only the app's redirect reaches it
+        assert get(port, "/clip/" + "0" * 32 + "/")[0] == 404
+
+
+def get(port: int, path: str, headers: dict | None = None) -> tuple[int, dict, bytes]:
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+    conn.request("GET", path, headers={"Host": "127.0.0.1", **(headers or {})})
+    r = conn.getresponse()
+    body = r.read()
+    conn.close()
+    return r.status, dict(r.getheaders()), body
