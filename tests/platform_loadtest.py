@@ -54,7 +54,7 @@ sys.path.insert(0, str(ROOT))
 CSRF = re.compile(r'name="csrfmiddlewaretoken" value="([^"]+)"')
 TRIAL = re.compile(r"Trial (\d+) of (\d+)")
 CLIP = re.compile(r'<video id="clip" src="([^"]+)"')
-TRIES = 12  # a request is given up after this many 503s or failures (about 25 s of retrying)
+TRIES = 30  # a request is given up after this many 503s or failures (about a minute of retrying)
 KINDS = ("page", "clip", "answer")
 
 
@@ -143,10 +143,10 @@ class Participant:
                 due += self.period_s * self.rng.uniform(0.875, 1.125)
                 await asyncio.sleep(max(0.0, due - loop.time()))
                 self.stats.lag.append(max(0.0, loop.time() - due))
-            for _ in range(2 if number % 20 == 7 else 1):  # now and then a double click
+            for click in range(2 if number % 20 == 7 else 1):  # now and then a double click
                 status, _, _ = await self.send(http, "answer", "POST", f"/s/{self.slug}/trial/", form)
                 assert status == 302, f"answer {number}: {status}"
-            self.stats.acknowledged += 1
+                self.stats.acknowledged += click == 0
         status, page, _ = await self.send(http, "page", "GET", f"/s/{self.slug}/done/")
         assert status == 200 and "completion-code" in page, f"done page: {status}"
         self.stats.finished += 1
@@ -284,7 +284,7 @@ def run_once(mode: str, database: str, participants: int, args) -> dict:
                     max_inflight=args.max_inflight, clip_seconds=args.clip_seconds) as (base, env, server_pids):
         # every worker past its first requests (imports, templates, connections) before anything is measured
         asyncio.run(drive(base, "warm", 4 * args.workers, arrival_s=0, period_s=0, fetch_clip=True, seed=0))
-        others = background_busy()
+        others, loadavg = background_busy(), os.getloadavg()[0]
         b0, c0 = busy_jiffies()
         me0, server0, w0 = resource.getrusage(resource.RUSAGE_SELF), tree_cpu_s(server_pids), time.perf_counter()
         stats = asyncio.run(drive(base, "load", participants, arrival_s=args.arrival_s if paced else 0,
@@ -305,7 +305,7 @@ def run_once(mode: str, database: str, participants: int, args) -> dict:
         **{kind: percentiles_ms(stats.latency[kind]) for kind in (*KINDS, "clip_full")},
         "answer_lag": percentiles_ms(stats.lag), "outcomes": dict(stats.outcomes),
         "gave_up": len(stats.errors), "errors": stats.errors[:5],
-        "cpu": {"cores": os.cpu_count(), "others_before_pct": round(100 * others, 1),
+        "cpu": {"cores": os.cpu_count(), "others_before_pct": round(100 * others, 1), "loadavg_before": loadavg,
                 "machine_busy_pct": round(100 * (b1 - b0) / max(1, c1 - c0), 1),
                 "client_pct_of_core": round(100 * client_cpu / wall, 1),
                 "client_share_pct": round(100 * client_cpu / max(machine_cpu, 1e-9), 1),
@@ -322,7 +322,8 @@ def summary(r: dict) -> str:
             f"in {r['seconds']} s, {r['requests_per_s']} req/s; {lat}; 503s {shed}, other failures "
             f"{sum(r['outcomes'].values()) - shed}, gave up {r['gave_up']}; answers stored {r['db']['answered']} of "
             f"{r['acknowledged']['answered']} acknowledged; client {r['cpu']['client_pct_of_core']}% of a core "
-            f"({r['cpu']['client_share_pct']}% of the CPU used), others {r['cpu']['others_before_pct']}% before; "
+            f"({r['cpu']['client_share_pct']}% of the CPU used), others {r['cpu']['others_before_pct']}% before "
+            f"(load average {r['cpu']['loadavg_before']:.1f}); "
             f"{'OK' if r['ok'] else 'NOT OK' if not r['nothing_lost_or_duplicated'] else 'nothing lost, not all finished'}")
 
 
@@ -330,19 +331,22 @@ def main() -> int:
     from platform_nginx import nginx_binary
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("mode", choices=["paced", "closed"])
+    ap.add_argument("mode", nargs="?", default="closed", choices=["paced", "closed"])
     ap.add_argument("--participants", type=int, nargs="+", default=[200])
     ap.add_argument("--sentences", type=int, default=10, help="sentences x 3 conditions = trials each (default 30)")
     ap.add_argument("--database", nargs="+", default=["sqlite", "postgres"], choices=["sqlite", "postgres"])
     ap.add_argument("--front", choices=["nginx", "gunicorn"], default="nginx" if nginx_binary() else "gunicorn")
     ap.add_argument("--workers", type=int, default=3)
     ap.add_argument("--threads", type=int, default=8)
-    ap.add_argument("--max-inflight", type=int, default=48, help="requests nginx lets into the app at once")
+    ap.add_argument("--max-inflight", type=int, help="requests nginx lets into the app at once "
+                    "(default workers x threads: beyond that a request would only queue)")
     ap.add_argument("--arrival-s", type=float, default=60.0, help="paced: participants arrive over this time")
     ap.add_argument("--period-s", type=float, default=4.0, help="paced: seconds between one participant's answers")
     ap.add_argument("--clip-seconds", type=float, default=3.0)
     ap.add_argument("--json", type=Path, help="append each result as one JSON line to this file")
     args = ap.parse_args()
+    args.max_inflight = args.max_inflight or args.workers * args.threads
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit("stopped"))  # so that the servers are stopped too
     ok = True
     for database in args.database:
         for n in args.participants:
