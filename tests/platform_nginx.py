@@ -39,14 +39,25 @@ http {{
         keepalive 64;
         keepalive_timeout 1s;  # below gunicorn's --keep-alive (2 s): nginx never reuses a connection being closed
     }}
-    # one zone for the whole site: the requests being answered by the app at this moment
+    # the requests in the app at this moment; clips counted apart, since nginx's sending of the file
+    # (to a slow phone, say) holds the slot of the request that the app answered long ago
     limit_conn_zone $server_name zone=study_app:1m;
+    limit_conn_zone $server_name zone=study_clips:1m;
 
     server {{
         listen 127.0.0.1:{port};
         server_name study;
         location / {{
             limit_conn study_app {max_inflight};
+            limit_conn_status 503;
+            proxy_pass http://study_app;
+            proxy_http_version 1.1;
+            proxy_set_header Connection "";
+            proxy_set_header Host $host;
+            proxy_set_header X-Forwarded-Proto $scheme;
+        }}
+        location /clip/ {{
+            limit_conn study_clips {4 * max_inflight};
             limit_conn_status 503;
             proxy_pass http://study_app;
             proxy_http_version 1.1;
