@@ -327,11 +327,34 @@ def summary(r: dict) -> str:
             f"{'OK' if r['ok'] else 'NOT OK' if not r['nothing_lost_or_duplicated'] else 'nothing lost, not all finished'}")
 
 
+def markdown_tables(results: list[dict]) -> str:
+    """The tables of docs/capacity.md from the JSON lines of --json."""
+    cell = lambda d: f"{d.get('p50')} / {d.get('p95')} / {d.get('p99')}" if d.get("n") else "-"  # noqa: E731
+    paced = ["| database | participants | page p50 / p95 / p99 ms | clip first byte | answer | 503 (retried) "
+             "| gave up | answers stored / acknowledged | client CPU (% of a core; of all used) | app + nginx share "
+             "| load avg before |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    closed = ["| database | clients | requests/s | page p50 / p95 ms | answer p50 / p95 ms | app + nginx share "
+              "| load avg before |", "|---|---|---|---|---|---|---|"]
+    for r in results:
+        shed = sum(v for k, v in r["outcomes"].items() if k.endswith(" 503"))
+        if r["mode"] == "paced":
+            paced.append(f"| {r['database']} | {r['participants']} x {r['trials_each']} | {cell(r['page'])} | "
+                         f"{cell(r['clip'])} | {cell(r['answer'])} | {shed} | {r['gave_up']} | "
+                         f"{r['db']['answered']} / {r['acknowledged']['answered']} | {r['cpu']['client_pct_of_core']}%; "
+                         f"{r['cpu']['client_share_pct']}% | {r['cpu']['server_share_pct']}% | {r['cpu']['loadavg_before']:.1f} |")
+        else:
+            closed.append(f"| {r['database']} | {r['participants']} | {r['requests_per_s']} | "
+                          f"{r['page'].get('p50')} / {r['page'].get('p95')} | {r['answer'].get('p50')} / "
+                          f"{r['answer'].get('p95')} | {r['cpu']['server_share_pct']}% | {r['cpu']['loadavg_before']:.1f} |")
+    return "\n".join(paced) + "\n\n" + "\n".join(closed)
+
+
 def main() -> int:
     from platform_nginx import nginx_binary
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("mode", nargs="?", default="closed", choices=["paced", "closed"])
+    ap.add_argument("mode", nargs="?", default="closed", choices=["paced", "closed", "report"],
+                    help="report: print the Markdown tables of the results in --json")
     ap.add_argument("--participants", type=int, nargs="+", default=[200])
     ap.add_argument("--sentences", type=int, default=10, help="sentences x 3 conditions = trials each (default 30)")
     ap.add_argument("--database", nargs="+", default=["sqlite", "postgres"], choices=["sqlite", "postgres"])
@@ -345,6 +368,9 @@ def main() -> int:
     ap.add_argument("--clip-seconds", type=float, default=3.0)
     ap.add_argument("--json", type=Path, help="append each result as one JSON line to this file")
     args = ap.parse_args()
+    if args.mode == "report":
+        print(markdown_tables([json.loads(line) for line in args.json.read_text().splitlines() if line.strip()]))
+        return 0
     args.max_inflight = args.max_inflight or args.workers * args.threads
     signal.signal(signal.SIGTERM, lambda *_: sys.exit("stopped"))  # so that the servers are stopped too
     ok = True
