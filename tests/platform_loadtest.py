@@ -44,6 +44,7 @@ import tempfile
 import time
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
+from urllib.parse import parse_qs, urlsplit
 
 import aiohttp
 
@@ -211,7 +212,8 @@ def background_busy(seconds: float = 5.0) -> float:
 @contextmanager
 def study_site(database: str, sentences: int, front: str, *, workers: int, threads: int, max_inflight: int,
                clip_seconds: float):
-    """A fresh site with open studies ``warm`` and ``load``; yields (base URL, env, server pids)."""
+    """A fresh site with open studies ``warm`` and ``load``; yields (base URL, env, the server side's pids:
+    gunicorn, nginx, PostgreSQL)."""
     from platform_helpers import manifest_for, write_bundle
     from platform_nginx import ACCEL_LOCATION, temporary_nginx
     from platform_pg import temporary_postgres
@@ -224,8 +226,11 @@ def study_site(database: str, sentences: int, front: str, *, workers: int, threa
         env.pop("DATABASE_URL", None)
         if front == "nginx":
             env["CLIP_ACCEL_REDIRECT"] = ACCEL_LOCATION
+        pids = []
         if database == "postgres":
             env["DATABASE_URL"] = stack.enter_context(temporary_postgres(port=free_port()))
+            socket_dir = Path(parse_qs(urlsplit(env["DATABASE_URL"]).query)["host"][0])
+            pids.append(int((socket_dir.parent / "data" / "postmaster.pid").read_text().split()[0]))
         bundle = write_bundle(tmp / "bundle.zip", manifest_for(sentences, prefix="load"), seconds=clip_seconds, size=256)
         manage(env, "migrate", "-v", "0")
         for slug in ("warm", "load"):  # "warm" takes the warm-up participants, away from the counts
@@ -237,7 +242,7 @@ def study_site(database: str, sentences: int, front: str, *, workers: int, threa
                                   start_new_session=True)
         stack.callback(lambda: (os.killpg(server.pid, signal.SIGTERM), server.wait(20)))
         wait_for_port(port)
-        pids = [server.pid]
+        pids.append(server.pid)
         if front == "nginx":
             front_port = free_port()
             pids.append(stack.enter_context(temporary_nginx(port=front_port, app_port=port, max_inflight=max_inflight,
@@ -294,6 +299,9 @@ def run_once(mode: str, database: str, participants: int, args) -> dict:
         db = database_counts(env)
     client_cpu = (me1.ru_utime + me1.ru_stime) - (me0.ru_utime + me0.ru_stime)
     machine_cpu = (b1 - b0) / os.sysconf("SC_CLK_TCK")
+    # requests the app answered (nginx answers the 503s itself): the CPU each cost is the figure that
+    # other jobs on the machine do not change much, unlike the latencies
+    answered = sum(len(v) for k, v in stats.latency.items() if k != "clip_full")
     trials = args.sentences * 3
     expected = {"participants": stats.consented, "answered": stats.acknowledged}
     nothing_lost = db["participants"] == stats.consented and db["answered"] == stats.acknowledged
@@ -309,7 +317,8 @@ def run_once(mode: str, database: str, participants: int, args) -> dict:
                 "machine_busy_pct": round(100 * (b1 - b0) / max(1, c1 - c0), 1),
                 "client_pct_of_core": round(100 * client_cpu / wall, 1),
                 "client_share_pct": round(100 * client_cpu / max(machine_cpu, 1e-9), 1),
-                "server_share_pct": round(100 * (server1 - server0) / max(machine_cpu, 1e-9), 1)},
+                "server_share_pct": round(100 * (server1 - server0) / max(machine_cpu, 1e-9), 1),
+                "server_cpu_ms_per_request": round(1000 * (server1 - server0) / max(1, answered), 2)},
         "db": db, "acknowledged": expected, "nothing_lost_or_duplicated": nothing_lost,
         "everyone_finished": everyone_done, "ok": nothing_lost and everyone_done,
     }
