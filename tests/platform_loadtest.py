@@ -313,6 +313,7 @@ def run_once(mode: str, database: str, participants: int, args) -> dict:
         **{kind: percentiles_ms(stats.latency[kind]) for kind in (*KINDS, "clip_full")},
         "answer_lag": percentiles_ms(stats.lag), "outcomes": dict(stats.outcomes),
         "gave_up": len(stats.errors), "errors": stats.errors[:5],
+        "error_kinds": dict(collections.Counter(e.split(":")[0] + ": " + e.split(":")[1].split()[0] for e in stats.errors)),
         "cpu": {"cores": os.cpu_count(), "others_before_pct": round(100 * others, 1), "loadavg_before": loadavg,
                 "machine_busy_pct": round(100 * (b1 - b0) / max(1, c1 - c0), 1),
                 "client_pct_of_core": round(100 * client_cpu / wall, 1),
@@ -342,7 +343,7 @@ def markdown_tables(results: list[dict]) -> str:
     paced = ["| database | participants | page p50 / p95 / p99 ms | clip first byte | answer | 503 (retried) "
              "| gave up | answers stored / acknowledged | client CPU (% of a core; of all used) | app + nginx share "
              "| load avg before |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-    closed = ["| database | clients | requests/s | page p50 / p95 ms | answer p50 / p95 ms | app + nginx share "
+    closed = ["| database | clients | requests/s answered (all, with 503s) | page p50 / p95 ms | answer p50 / p95 ms | app + nginx share "
               "| load avg before |", "|---|---|---|---|---|---|---|"]
     for r in results:
         shed = sum(v for k, v in r["outcomes"].items() if k.endswith(" 503"))
@@ -352,7 +353,8 @@ def markdown_tables(results: list[dict]) -> str:
                          f"{r['db']['answered']} / {r['acknowledged']['answered']} | {r['cpu']['client_pct_of_core']}%; "
                          f"{r['cpu']['client_share_pct']}% | {r['cpu']['server_share_pct']}% | {r['cpu']['loadavg_before']:.1f} |")
         else:
-            closed.append(f"| {r['database']} | {r['participants']} | {r['requests_per_s']} | "
+            served = (sum(r[k]["n"] for k in KINDS) + r["db"]["participants"]) / r["seconds"]  # + the consents
+            closed.append(f"| {r['database']} | {r['participants']} | {served:.1f} ({r['requests_per_s']}) | "
                           f"{r['page'].get('p50')} / {r['page'].get('p95')} | {r['answer'].get('p50')} / "
                           f"{r['answer'].get('p95')} | {r['cpu']['server_share_pct']}% | {r['cpu']['loadavg_before']:.1f} |")
     return "\n".join(paced) + "\n\n" + "\n".join(closed)
