@@ -83,7 +83,7 @@ class Participant:
     async def send(self, http: aiohttp.ClientSession, kind: str, method: str, path: str, data=None):
         """One request with the retries a well-behaved client makes; returns (status, text, headers)."""
         loop = asyncio.get_running_loop()
-        for attempt in range(TRIES):
+        for _ in range(TRIES):
             t0 = loop.time()
             try:
                 async with http.request(method, self.base + path, data=data, allow_redirects=False) as r:
@@ -103,7 +103,7 @@ class Participant:
                         text = await r.text()
                         self.stats.latency[kind].append(loop.time() - t0)
                         return r.status, text, r.headers
-            except (aiohttp.ClientError, asyncio.TimeoutError) as exc:
+            except (TimeoutError, aiohttp.ClientError) as exc:
                 self.stats.outcomes[f"{kind} {type(exc).__name__}"] += 1
                 wait = 1.0
             finally:
@@ -170,7 +170,8 @@ def wait_for_port(port: int):
 
 
 def manage(env, *args) -> str:
-    run = subprocess.run([sys.executable, "manage.py", *args], cwd=ROOT, env=env, capture_output=True, text=True)
+    run = subprocess.run([sys.executable, "manage.py", *args], cwd=ROOT, env=env, capture_output=True, text=True,
+                         check=False)
     if run.returncode:
         raise SystemExit(f"manage.py {' '.join(args)} failed:\n{run.stdout}\n{run.stderr}")
     return run.stdout
@@ -268,7 +269,7 @@ def percentiles_ms(values: list[float]) -> dict:
     if not values:
         return {"n": 0}
     values = sorted(values)
-    at = lambda q: round(1000 * values[min(len(values) - 1, int(q * len(values)))], 1)  # noqa: E731
+    at = lambda q: round(1000 * values[min(len(values) - 1, int(q * len(values)))], 1)
     return {"n": len(values), "p50": at(0.50), "p95": at(0.95), "p99": at(0.99), "max": round(1000 * values[-1], 1)}
 
 
@@ -339,12 +340,12 @@ def summary(r: dict) -> str:
 
 def markdown_tables(results: list[dict]) -> str:
     """The tables of docs/capacity.md from the JSON lines of --json."""
-    cell = lambda d: f"{d.get('p50')} / {d.get('p95')} / {d.get('p99')}" if d.get("n") else "-"  # noqa: E731
-    paced = ["| database | participants | page p50 / p95 / p99 ms | clip first byte | answer | 503 (retried) "
-             "| gave up | answers stored / acknowledged | client CPU (% of a core; of all used) | app + nginx share "
-             "| load avg before |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-    closed = ["| database | clients | requests/s answered (all, with 503s) | page p50 / p95 ms | answer p50 / p95 ms | app + nginx share "
-              "| load avg before |", "|---|---|---|---|---|---|---|"]
+    cell = lambda d: f"{d.get('p50')} / {d.get('p95')} / {d.get('p99')}" if d.get("n") else "-"
+    paced = [("| database | participants | page p50 / p95 / p99 ms | clip first byte | answer | 503 (retried) "
+              "| gave up | answers stored / acknowledged | client CPU (% of a core; of all used) | app + nginx share "
+              "| load avg before |"), "|---|---|---|---|---|---|---|---|---|---|---|"]
+    closed = [("| database | clients | requests/s answered (all, with 503s) | page p50 / p95 ms | answer p50 / p95 ms "
+               "| app + nginx share | load avg before |"), "|---|---|---|---|---|---|---|"]
     for r in results:
         shed = sum(v for k, v in r["outcomes"].items() if k.endswith(" 503"))
         if r["mode"] == "paced":
