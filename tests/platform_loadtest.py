@@ -17,6 +17,11 @@ Retry-After and retries (an answer is idempotent: the site keeps the first). Aft
 hold exactly the answers the server acknowledged, each once, and (when nothing gave up) every
 participant finished: none lost, none duplicated.
 
+With --backup, `manage.py backup` runs once half the answers are in, while the participants go on: the
+answers in the copy must lie between the live counts just before and just after it, and the restored copy
+must hold the rows backup.json counted in the live database at the moment of the copy; after the run a
+second backup is restored into a fresh site, whose responses.csv must equal the live site's, byte for byte.
+
 The client is one asyncio process with aiohttp: one session (cookie jar, keep-alive pool) per
 participant, as a browser has, for a fraction of the CPU a thread per participant costs, so that the
 load generator takes little from the server it measures; its CPU share is reported.
@@ -213,8 +218,8 @@ def background_busy(seconds: float = 5.0) -> float:
 @contextmanager
 def study_site(database: str, sentences: int, front: str, *, workers: int, threads: int, max_inflight: int,
                clip_seconds: float):
-    """A fresh site with open studies ``warm`` and ``load``; yields (base URL, env, the server side's pids:
-    gunicorn, nginx, PostgreSQL)."""
+    """A fresh site with open studies ``warm`` and ``load`` (trials only: no sound check); yields (base URL,
+    env, the server side's pids: gunicorn, nginx, PostgreSQL; its temporary folder)."""
     from platform_helpers import manifest_for, write_bundle
     from platform_nginx import ACCEL_LOCATION, temporary_nginx
     from platform_pg import temporary_postgres
@@ -235,7 +240,7 @@ def study_site(database: str, sentences: int, front: str, *, workers: int, threa
         bundle = write_bundle(tmp / "bundle.zip", manifest_for(sentences, prefix="load"), seconds=clip_seconds, size=256)
         manage(env, "migrate", "-v", "0")
         for slug in ("warm", "load"):  # "warm" takes the warm-up participants, away from the counts
-            manage(env, "import_sentence_set", str(bundle), "--study", slug, "--open")
+            manage(env, "import_sentence_set", str(bundle), "--study", slug, "--open", "--no-sound-check")
         port = free_port()
         server = subprocess.Popen([sys.executable, "manage.py", "serve", "--bind", f"127.0.0.1:{port}",
                                    "--workers", str(workers), "--threads", str(threads)],
@@ -249,7 +254,7 @@ def study_site(database: str, sentences: int, front: str, *, workers: int, threa
             pids.append(stack.enter_context(temporary_nginx(port=front_port, app_port=port, max_inflight=max_inflight,
                                                             clips_dir=tmp / "site" / "media" / "clips")))
             port = front_port
-        yield f"http://127.0.0.1:{port}", env, pids
+        yield f"http://127.0.0.1:{port}", env, pids, tmp
 
 
 def database_counts(env) -> dict:
@@ -273,30 +278,95 @@ def percentiles_ms(values: list[float]) -> dict:
     return {"n": len(values), "p50": at(0.50), "p95": at(0.95), "p99": at(0.99), "max": round(1000 * values[-1], 1)}
 
 
-async def drive(base: str, slug: str, n: int, *, arrival_s: float, period_s: float, fetch_clip: bool, seed: int) -> Stats:
+def answered_now(env: dict) -> int:
+    """Answered trials in the site of ``env`` now, read straight from its database."""
+    query = "SELECT count(*) FROM study_trial WHERE response != ''"
+    if env.get("DATABASE_URL"):
+        import psycopg
+
+        with psycopg.connect(env["DATABASE_URL"].replace("postgres://", "postgresql://", 1)) as c:
+            return c.execute(query).fetchone()[0]
+    import sqlite3
+
+    with sqlite3.connect(Path(env["DATA_DIR"]) / "db.sqlite3", timeout=30) as c:
+        return c.execute(query).fetchone()[0]
+
+
+async def backup_during_load(env: dict, stats: Stats, expected: int, out: Path, result: dict) -> None:
+    """Once half the answers are in: the live count, `manage.py backup`, the live count again."""
+    while stats.acknowledged < expected // 2:
+        await asyncio.sleep(0.05)
+    result["answered_before"] = await asyncio.to_thread(answered_now, env)
+    t0 = time.perf_counter()
+    result["stdout"] = (await asyncio.to_thread(manage, env, "backup", str(out), "-v", "0")).strip()
+    result["seconds"] = round(time.perf_counter() - t0, 2)
+    result["answered_after"] = await asyncio.to_thread(answered_now, env)
+
+
+def restored_site(tmp: Path, env: dict, name: str) -> dict:
+    """A fresh site for a restore: its own DATA_DIR, and for PostgreSQL its own database on the same server."""
+    fresh = {**env, "DATA_DIR": str(tmp / name)}
+    if env.get("DATABASE_URL"):
+        import psycopg
+
+        with psycopg.connect(env["DATABASE_URL"].replace("postgres://", "postgresql://", 1), autocommit=True) as c:
+            c.execute(f'CREATE DATABASE "{name}"')
+        fresh["DATABASE_URL"] = env["DATABASE_URL"].replace("/postgres?", f"/{name}?", 1)
+    return fresh
+
+
+def check_backups(tmp: Path, env: dict, during: dict) -> dict:
+    """Restore the backup taken under load and one taken after it; compare counts and responses.csv."""
+    mid = restored_site(tmp, env, "restored_mid")
+    manage(mid, "restore", str(tmp / "backup-during"), "-v", "0")  # refuses if rows differ from backup.json's
+    taken = json.loads((tmp / "backup-during" / "backup.json").read_text())
+    in_copy = answered_now(mid)
+    manage(env, "backup", str(tmp / "backup-after"), "-v", "0")
+    after = restored_site(tmp, env, "restored_after")
+    manage(after, "restore", str(tmp / "backup-after"), "-v", "0")
+    manage(env, "export_results", "load", "--out", str(tmp / "results-live"))
+    manage(after, "export_results", "load", "--out", str(tmp / "results-restored"))
+    live_csv = (tmp / "results-live" / "responses.csv").read_bytes()
+    same = live_csv == (tmp / "results-restored" / "responses.csv").read_bytes()
+    return {**during, "answered_in_copy": in_copy, "answers_in_backup_json": taken["answers"],
+            "rows_in_backup_json": {t: taken["rows"][t] for t in ("study_participant", "study_trial")},
+            "restored_rows_equal_backup_json": True, "responses_csv_rows": live_csv.count(b"\n") - 1,
+            "restored_responses_csv_identical": same,
+            "ok": same and in_copy == taken["answers"]
+            and during["answered_before"] <= in_copy <= during["answered_after"]}
+
+
+async def drive(base: str, slug: str, n: int, *, arrival_s: float, period_s: float, fetch_clip: bool, seed: int,
+                backup=None) -> Stats:
+    """``backup``: (env, expected answers, out folder, result dict) for a backup once half are in."""
     stats = Stats()
     loop = asyncio.get_running_loop()
     t0 = loop.time() + 0.5
     rng = random.Random(seed)
     people = [Participant(base, slug, stats, fetch_clip=fetch_clip, period_s=period_s,
                           rng=random.Random(rng.random())) for _ in range(n)]
-    await asyncio.gather(*(p.run(t0 + i * arrival_s / n) for i, p in enumerate(people)))
+    extra = [backup_during_load(backup[0], stats, *backup[1:])] if backup else []
+    await asyncio.gather(*(p.run(t0 + i * arrival_s / n) for i, p in enumerate(people)), *extra)
     return stats
 
 
 def run_once(mode: str, database: str, participants: int, args) -> dict:
     paced = mode == "paced"
     with study_site(database, args.sentences, args.front, workers=args.workers, threads=args.threads,
-                    max_inflight=args.max_inflight, clip_seconds=args.clip_seconds) as (base, env, server_pids):
+                    max_inflight=args.max_inflight, clip_seconds=args.clip_seconds) as (base, env, server_pids, tmp):
         # every worker past its first requests (imports, templates, connections) before anything is measured
         asyncio.run(drive(base, "warm", 4 * args.workers, arrival_s=0, period_s=0, fetch_clip=True, seed=0))
         others, loadavg = background_busy(), os.getloadavg()[0]
         b0, c0 = busy_jiffies()
         me0, server0, w0 = resource.getrusage(resource.RUSAGE_SELF), tree_cpu_s(server_pids), time.perf_counter()
+        during: dict = {}
+        backup = (env, participants * args.sentences * 3, tmp / "backup-during", during) if args.backup else None
         stats = asyncio.run(drive(base, "load", participants, arrival_s=args.arrival_s if paced else 0,
-                                  period_s=args.period_s if paced else 0, fetch_clip=paced, seed=participants))
+                                  period_s=args.period_s if paced else 0, fetch_clip=paced, seed=participants,
+                                  backup=backup))
         wall = time.perf_counter() - w0
         me1, server1, (b1, c1) = resource.getrusage(resource.RUSAGE_SELF), tree_cpu_s(server_pids), busy_jiffies()
+        backup_result = check_backups(tmp, env, during) if args.backup else None
         db = database_counts(env)
     client_cpu = (me1.ru_utime + me1.ru_stime) - (me0.ru_utime + me0.ru_stime)
     machine_cpu = (b1 - b0) / os.sysconf("SC_CLK_TCK")
@@ -323,6 +393,7 @@ def run_once(mode: str, database: str, participants: int, args) -> dict:
                 "server_cpu_ms_per_request": round(1000 * (server1 - server0) / max(1, answered), 2)},
         "db": db, "acknowledged": expected, "nothing_lost_or_duplicated": nothing_lost,
         "everyone_finished": everyone_done, "ok": nothing_lost and everyone_done,
+        **({"backup": backup_result} if backup_result else {}),
     }
 
 
@@ -378,6 +449,7 @@ def main() -> int:
     ap.add_argument("--arrival-s", type=float, default=60.0, help="paced: participants arrive over this time")
     ap.add_argument("--period-s", type=float, default=4.0, help="paced: seconds between one participant's answers")
     ap.add_argument("--clip-seconds", type=float, default=3.0)
+    ap.add_argument("--backup", action="store_true", help="take a backup under load, restore it and compare")
     ap.add_argument("--json", type=Path, help="append each result as one JSON line to this file")
     args = ap.parse_args()
     if args.mode == "report":
@@ -389,9 +461,16 @@ def main() -> int:
     for database in args.database:
         for n in args.participants:
             result = run_once(args.mode, database, n, args)
-            ok &= result["nothing_lost_or_duplicated"]
+            ok &= result["nothing_lost_or_duplicated"] and result.get("backup", {}).get("ok", True)
             print(json.dumps(result), flush=True)
             print(summary(result), flush=True)
+            if args.backup:
+                b = result["backup"]
+                print(f"{database}: backup under load in {b['seconds']} s: answers live before {b['answered_before']}, "
+                      f"counted live at the copy {b['answers_in_backup_json']}, in the restored copy "
+                      f"{b['answered_in_copy']}, live after {b['answered_after']}; restored rows equal backup.json's "
+                      f"{b['rows_in_backup_json']}; after the run, restored responses.csv ({b['responses_csv_rows']} "
+                      f"rows) {'identical' if b['restored_responses_csv_identical'] else 'DIFFERENT'}", flush=True)
             if args.json:
                 with args.json.open("a") as f:
                     f.write(json.dumps(result) + "\n")

@@ -48,7 +48,7 @@ def test_without_the_setting_python_sends_the_bytes(client, clip, settings):
 def test_nginx_sends_the_clip_the_app_names_and_hides_the_files():
     from platform_loadtest import study_site
 
-    with study_site("sqlite", 1, "nginx", workers=1, threads=2, max_inflight=8, clip_seconds=0.4) as (base, env, _):
+    with study_site("sqlite", 1, "nginx", workers=1, threads=2, max_inflight=8, clip_seconds=0.4) as (base, env, _, _):
         port = int(base.rsplit(":", 1)[1])
         clip = next((Path(env["DATA_DIR"]) / "media" / "clips").iterdir())
         data = clip.read_bytes()
