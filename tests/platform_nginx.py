@@ -55,6 +55,7 @@ http {{
             proxy_set_header Connection "";
             proxy_set_header Host $host;
             proxy_set_header X-Forwarded-Proto $scheme;
+            proxy_set_header X-Forwarded-For $proxy_add_x_forwarded_for;
         }}
         location /clip/ {{
             limit_conn study_clips {4 * max_inflight};
@@ -64,6 +65,7 @@ http {{
             proxy_set_header Connection "";
             proxy_set_header Host $host;
             proxy_set_header X-Forwarded-Proto $scheme;
+            proxy_set_header X-Forwarded-For $proxy_add_x_forwarded_for;
         }}
         # CLIP_ACCEL_REDIRECT={ACCEL_LOCATION}: the app names the file, nginx sends it (and its ranges)
         location {ACCEL_LOCATION} {{
