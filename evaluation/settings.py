@@ -82,7 +82,7 @@ def database_from_url(url: str) -> dict:
     try:
         db = dj_database_url.parse(url, conn_max_age=60, conn_health_checks=True)
     except ValueError as exc:
-        raise ImproperlyConfigured(f"DATABASE_URL {url!r} is not a valid URL: {exc}") from None
+        raise ImproperlyConfigured(f"DATABASE_URL is not a valid URL (its password never printed): {exc}") from None
     if db.get("NAME") in (None, "", ":memory:"):
         example = "sqlite:////path/db.sqlite3" if scheme == "sqlite" else "postgres://user@host/NAME"
         raise ImproperlyConfigured(f"DATABASE_URL names no database ({example})")
