@@ -15,15 +15,18 @@ install: $(STAMP)
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
+	@# the contrib build replaces opencv-python-headless (an environment made before the switch has it; both cannot be installed)
+	$(PY) -m pip uninstall --quiet -y opencv-python-headless 2>/dev/null || true
 	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
-# Browser tests need Debian's chromium; the PostgreSQL tests need a server binary. Installed when
+# Browser tests need Debian's chromium, the PostgreSQL tests a server binary, the clip-offload test nginx. Installed when
 # missing and we may (root with apt-get); otherwise those tests skip with a reason.
 system-deps:
-	@if { ! command -v chromium >/dev/null || ! ls /usr/lib/postgresql/*/bin/postgres >/dev/null 2>&1; } \
+	@if { ! command -v chromium >/dev/null || ! ls /usr/lib/postgresql/*/bin/postgres >/dev/null 2>&1 \
+	      || ! command -v nginx >/dev/null; } \
 	    && [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium postgresql >/dev/null; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium postgresql nginx-light >/dev/null; \
 	fi
 
 demo: install
