@@ -176,6 +176,14 @@ def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live
     assert {r["response"] for r in rows if r["participant"] != p.public_id} == {"synthesised"}
     assert all(r["played_to_end"] == "1" and int(r["reaction_time_ms"]) >= 0 for r in rows)
 
+    # deleting a participant asks first (dashboard.js, not an inline handler): dismissed, nothing is deleted
+    dialogs = []
+    staff.once("dialog", lambda dialog: (dialogs.append(dialog.message), dialog.dismiss()))
+    staff.get_by_role("button", name="Delete (consent withdrawn)").first.click()
+    staff.wait_for_timeout(300)
+    assert dialogs == ["Delete this participant and all their responses? This cannot be undone."]
+    assert Participant.objects.count() == 2
+
     # the admin's own scripts (filters, the date-time widgets, the related-object pop-ups) under the policy
     get_user_model().objects.filter(username="ada").update(is_superuser=True)
     for path in ("/admin/", "/admin/study/study/", f"/admin/study/study/{p.study_id}/change/",
