@@ -41,7 +41,7 @@ def run(url: str, screenshots: Path | None) -> dict:
         page.wait_for_selector("#sound-check, ul.facts")  # the sound check (on by default) or the instructions
         if page.query_selector("#sound-check"):  # tones made by the browser: play them, type their number
             page.get_by_role("button", name="Play the tones").click()
-            page.wait_for_function("!document.getElementById('id_heard').disabled", timeout=15000)
+            wait_until(page, "!document.getElementById('id_heard').disabled", timeout=15000)
             page.fill("#id_heard", page.get_attribute("#sound-check", "data-tones"))
             page.get_by_role("button", name="Continue").click()
         page.get_by_role("link", name="Start").click()

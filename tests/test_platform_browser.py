@@ -1,8 +1,9 @@
 """End to end in headless Chromium (Debian's, which decodes H.264): an experimenter uploads a bundle and
 opens the study; a participant consents, presses Play on each clip, which really plays, and can answer
 only after it ended; the experimenter downloads responses.csv and looks through the admin. Every page
-runs under the site's content security policy, and any violation the browser reports fails the test
-(a page that breaks the policy is shown to be caught). Screenshots of the participant pages at
+runs under the site's content security policy, and any violation the browser reports fails the test: the
+`browser` fixture watches every context, so every browser test that uses it is held to the policy (a page
+that breaks it is shown to be caught). Screenshots of the participant pages at
 desktop and phone size go to $PLATFORM_SCREENSHOTS_DIR when set (docs/ holds the committed ones)."""
 from __future__ import annotations
 
@@ -36,8 +37,18 @@ def browser():
     os.environ["DJANGO_ALLOW_ASYNC_UNSAFE"] = "true"  # Playwright's loop shares the thread with the ORM
     with playwright_api.sync_playwright() as p:
         b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+        b.csp_violations = []
+        new_context = b.new_context
+
+        def watched_context(**options):
+            context = new_context(**options)
+            watch_csp(context, b.csp_violations)
+            return context
+
+        b.new_context = watched_context  # every context of every browser test reports its violations
         yield b
         b.close()
+        assert b.csp_violations == [], f"the browser reported Content Security Policy violations: {b.csp_violations}"
 
 
 # Chromium fires securitypolicyviolation in the page and logs a console error naming the policy: both are
@@ -46,19 +57,11 @@ WATCH_CSP = """document.addEventListener('securitypolicyviolation', e =>
     window.cspViolation(`${e.violatedDirective} blocked ${e.blockedURI || 'inline'} at ${e.documentURI}`));"""
 
 
-@pytest.fixture
-def csp_violations():
-    return []
-
-
-def open_page(browser, violations: list[str], **context_options):
-    """A page in a new context whose CSP violations (events and console errors) land in ``violations``."""
-    context = browser.new_context(**context_options)
+def watch_csp(context, violations: list[str]) -> None:
+    """Append the CSP violations (events and console errors) of every page of ``context`` to ``violations``."""
     context.expose_binding("cspViolation", lambda source, text: violations.append(text))
     context.add_init_script(WATCH_CSP)
-    page = context.new_page()
-    page.on("console", lambda msg: violations.append(msg.text) if "Content Security Policy" in msg.text else None)
-    return page
+    context.on("console", lambda msg: violations.append(msg.text) if "Content Security Policy" in msg.text else None)
 
 
 def shot(page, name: str, tmp_path: Path):
@@ -101,7 +104,7 @@ def sound_check(page, heard=None):
     page.wait_for_selector("text=Sound check")
     assert page.is_disabled("#id_heard")  # nothing to type before the tones have played
     page.get_by_role("button", name="Play the tones").click()
-    page.wait_for_function("!document.getElementById('id_heard').disabled", timeout=15000)
+    wait_until(page, "!document.getElementById('id_heard').disabled", timeout=15000)
     assert page.input_value("#sound-played") == "1"
     tones = int(page.get_attribute("#sound-check", "data-tones"))
     page.fill("#id_heard", str(tones if heard is None else heard(tones)))
@@ -110,8 +113,7 @@ def sound_check(page, heard=None):
 
 
 @pytest.mark.django_db(transaction=True)
-def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live_server, media_root, tmp_path,
-                                                                   csp_violations):
+def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live_server, media_root, tmp_path):
     from django.contrib.auth import get_user_model
 
     from evaluation.study.models import Participant, Trial
@@ -122,7 +124,7 @@ def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live
     bundle = write_bundle(tmp_path / "sentences.zip", manifest, files=files)
 
     # the experimenter: log in, create the study, upload the set, fewer practice trials, open it
-    staff = open_page(browser, csp_violations, viewport=DESKTOP)
+    staff = browser.new_context(viewport=DESKTOP).new_page()
     staff.goto(f"{live_server.url}/dashboard/")
     staff.fill("#id_username", "ada")
     staff.fill("#id_password", "lovelace-1843")
@@ -139,7 +141,7 @@ def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live
     staff.wait_for_selector("text=is now open")
 
     # the participant, on a desktop
-    page = open_page(browser, csp_violations, viewport=DESKTOP)
+    page = browser.new_context(viewport=DESKTOP).new_page()
     page.goto(f"{live_server.url}/s/web/?PROLIFIC_PID=pp001&STUDY_ID=st1&SESSION_ID=se1")
     shot(page, "consent-desktop", tmp_path)
     page.get_by_label("I have read the above and agree to take part.").check()
@@ -163,7 +165,7 @@ def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live
     assert Trial.objects.filter(participant=p, played_to_end=True).count() == total
 
     # a second participant on a phone, answering with the keyboard
-    phone = open_page(browser, csp_violations, viewport=PHONE, is_mobile=True, has_touch=True)
+    phone = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True).new_page()
     phone.goto(f"{live_server.url}/s/web/")
     shot(phone, "consent-phone", tmp_path)
     phone.get_by_label("I have read the above and agree to take part.").check()
@@ -205,12 +207,12 @@ def test_an_experimenter_runs_a_study_that_a_participant_completes(browser, live
                  "/admin/study/participant/", "/admin/auth/user/add/"):
         staff.goto(f"{live_server.url}{path}")
         staff.wait_for_load_state("networkidle")
-    assert csp_violations == []
+    assert browser.csp_violations == []
 
 
 @pytest.mark.django_db(transaction=True)
-def test_a_page_that_breaks_the_policy_is_caught(browser, live_server, csp_violations):
-    page = open_page(browser, csp_violations)
+def test_a_page_that_breaks_the_policy_is_caught(browser, live_server):
+    page = browser.new_context().new_page()
     policy = page.request.get(f"{live_server.url}/admin/login/").headers["content-security-policy"]
     page.route("**/probe/", lambda route: route.fulfill(
         status=200, headers={"Content-Security-Policy": policy, "Content-Type": "text/html"},
@@ -218,4 +220,6 @@ def test_a_page_that_breaks_the_policy_is_caught(browser, live_server, csp_viola
     page.goto(f"{live_server.url}/probe/")
     page.wait_for_timeout(300)
     assert page.title() != "ran"
-    assert any("script-src" in v for v in csp_violations) and any("style-src" in v for v in csp_violations)
+    caught = list(browser.csp_violations)
+    assert any("script-src" in v for v in caught) and any("style-src" in v for v in caught), caught
+    browser.csp_violations.clear()  # expected here: the fixture fails any other test that leaves one

@@ -52,8 +52,22 @@ def test_every_participant_page_is_served_under_the_policy(client, make_study):
     assert client.get(clip)["Content-Security-Policy"]  # the clips too
 
 
+def test_the_sound_check_and_screened_out_pages_are_served_under_the_policy(client, make_study):
+    from evaluation.study import services
+
+    study = make_study("ears", 1, sound_check=True, catch=1)
+    services.study_update(study, screen_out_redirect_url="https://recruit.example/out?cc={code}")
+    client.post("/s/ears/", {"consent": "yes"})
+    assert_under_the_policy(client.get("/s/ears/sound-check/"), "/s/ears/sound-check/")
+    first = client.post("/s/ears/sound-check/", {"heard": "0"})
+    assert first.status_code == 200 and "Attempt 2 of 2" in first.content.decode()
+    assert_under_the_policy(first, "the sound check's second attempt")
+    assert client.post("/s/ears/sound-check/", {"heard": "0"}).url == "/s/ears/screened-out/"
+    assert_under_the_policy(client.get("/s/ears/screened-out/"), "/s/ears/screened-out/")
+
+
 def test_every_dashboard_and_admin_page_is_served_under_the_policy(client, make_study):
-    make_study("csp", 1)
+    make_study("csp", 1, catch=1)
     assert_under_the_policy(client.get("/admin/login/?next=/dashboard/"), "/admin/login/")
     user = get_user_model().objects.create_superuser("ada", password="lovelace-1843")
     client.force_login(user)
