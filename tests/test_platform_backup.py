@@ -19,7 +19,7 @@ from platform_pg import server_bin_dir, temporary_postgres
 ROOT = Path(__file__).resolve().parent.parent
 # ANSWER_PARTICIPANTS participants answering, one transaction per answer, until the file ANSWER_STOP appears
 ANSWERING = """
-import os, sys, pathlib
+import os, pathlib, random, sys
 sys.path.insert(0, 'tests')
 from platform_helpers import answer_all
 from evaluation.study.models import Study
@@ -28,7 +28,7 @@ study, stop = Study.objects.get(slug='bk'), pathlib.Path(os.environ.get('ANSWER_
 for k in range(int(os.environ['ANSWER_PARTICIPANTS'])):
     if stop.exists():
         break
-    answer_all(participant_start(study=study), lambda t: 'real' if (t.index + k) % 2 else 'synthesised')
+    answer_all(participant_start(study=study), lambda t: random.Random(f'{k}-{t.index}').choice(['real', 'synthesised']))
 """
 
 

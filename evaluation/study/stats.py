@@ -375,11 +375,14 @@ def mixed_effects(responses: list[Response], *, conditions: list[str], real_cond
         _, logdet = np.linalg.slogdet(hessian[k:, k:])  # = log|I + Lambda Z'WZ Lambda|
         return -2 * loglik + c[k:] @ c[k:] + logdet
 
-    with threadpool_limits(1):  # small matrices: BLAS threads only contend (0.8 s one thread, 30 s two, loaded)
-        best = minimize(deviance, x0=np.array([0.5, 0.5]), method="L-BFGS-B", bounds=[(0, 10), (0, 10)])
-        sds = np.abs(best.x)
-        c, hessian, _ = conditional_mode(sds, state["c"])
-    cov = np.linalg.inv(hessian)[:k, :k]
+    try:
+        with threadpool_limits(1):  # small matrices: BLAS threads only contend (0.8 s one thread, 30 s two, loaded)
+            best = minimize(deviance, x0=np.array([0.5, 0.5]), method="L-BFGS-B", bounds=[(0, 10), (0, 10)])
+            sds = np.abs(best.x)
+            c, hessian, _ = conditional_mode(sds, state["c"])
+        cov = np.linalg.inv(hessian)[:k, :k]
+    except np.linalg.LinAlgError:  # separated data (a few participants answering alike): no model to report
+        return None
     mean = c[:k]
     if not np.isfinite(cov).all():
         return None
