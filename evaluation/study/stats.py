@@ -318,7 +318,8 @@ def mixed_effects(responses: list[Response], *, conditions: list[str], real_cond
     of the joint density of effects and SDs, which is unbounded as an SD goes to 0: it collapsed to a
     participant SD of 4e-11 (truth 0.8) and covered the real condition's log-odds in 41 of 50 studies.
 
-    None when there is too little to fit (fewer than two participants, sentences or conditions seen).
+    None when there is too little to fit (fewer than two participants, sentences or conditions seen), or
+    when the answers separate (every answer to a condition alike), where the estimates do not exist.
     """
     import numpy as np
     import pandas as pd
@@ -381,7 +382,9 @@ def mixed_effects(responses: list[Response], *, conditions: list[str], real_cond
             sds = np.abs(best.x)
             c, hessian, _ = conditional_mode(sds, state["c"])
         cov = np.linalg.inv(hessian)[:k, :k]
-    except np.linalg.LinAlgError:  # separated data (a few participants answering alike): no model to report
+    except np.linalg.LinAlgError:
+        # separation (a condition answered all alike): the log-odds run off to infinity, the fixed effects'
+        # information vanishes and no estimate exists; the analysis says "not enough data" instead
         return None
     mean = c[:k]
     if not np.isfinite(cov).all():
