@@ -3,7 +3,10 @@ when malformed; under the production environment that docs/deployment.md lists, 
 --deploy` reports nothing."""
 from __future__ import annotations
 
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -26,8 +29,11 @@ def production_environment() -> dict[str, str]:
 
 
 def check_deploy(env: dict) -> str:
-    run = django_eval(env, "from django.core.management import call_command;"
-                           "call_command('check', deploy=True, fail_level='WARNING')")
+    # the browser tests set DJANGO_ALLOW_ASYNC_UNSAFE in this process; a server never has it (async.E001)
+    clean = {k: v for k, v in os.environ.items() if k not in ("DATABASE_URL", "SECRET_KEY", "DEBUG",
+                                                             "DJANGO_ALLOW_ASYNC_UNSAFE")} | env
+    run = subprocess.run([sys.executable, "manage.py", "check", "--deploy", "--fail-level", "WARNING"], cwd=ROOT,
+                         env=clean, capture_output=True, text=True, timeout=120)
     return run.stdout + run.stderr
 
 
