@@ -35,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     # ---- corpus ------------------------------------------------------------------------------------
-    corpus = sub.add_parser("corpus", help="build the demo talker's corpus, or check a corpus folder")
+    corpus = sub.add_parser("corpus", help="build the demo talker's corpus, import recordings, or check a corpus folder")
     csub = corpus.add_subparsers(dest="corpus_command", required=True, metavar="ACTION")
     p = _cmd(csub, "build", "synthesis.demo_talker:cmd_build",
              "synthesise a talking-face corpus with the demo talker (VocalTractLab + a rendered lower face)")
@@ -47,6 +47,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of prosody, pauses, noise floor and split")
     p.add_argument("--workers", type=int, default=None, metavar="W", help="parallel processes (default: CPU count)")
     p.add_argument("--force", action="store_true", help="rebuild an OUT that holds a corpus built with other parameters")
+
+    p = _cmd(csub, "import", "synthesis.importer.build:cmd_import",
+             "import recordings of one talker (video + transcript): phones force-aligned, face landmarks tracked",
+             "Import a folder of recordings of one talker into a corpus: each video (anything PyAV reads) with its "
+             "sound or a sound file of the same stem, and a transcript of the same stem (.txt, GRID .align, Praat "
+             ".TextGrid, HTK .lab; a GRID file name is its own transcript). Phones and words are force-aligned with "
+             "PocketSphinx, the 34 lower-face landmarks tracked with dlib. Bad recordings are reported as FILE: reason "
+             "and skipped. See docs/real-talkers.md.")
+    p.add_argument("src", metavar="SRC", help="folder of recordings, searched recursively")
+    p.add_argument("out", metavar="OUT", help="corpus folder to write (created; resumed if it holds an import of SRC)")
+    p.add_argument("--workers", type=int, default=None, metavar="W", help="parallel processes (default: CPU count)")
+    p.add_argument("--shard", default=None, metavar="K/N",
+                   help="import only the K-th of N parts of the sorted stems and write no corpus.json (job arrays)")
+    p.add_argument("--keep-word-times", action="store_true",
+                   help="keep the word boundaries of a given word alignment and align phones inside them")
+    p.add_argument("--lexicon", default=None, metavar="FILE",
+                   help="pronunciations of words missing from the CMU dictionary (CMU format: WORD PH1 PH2 ...)")
+
+    p = _cmd(csub, "import-report", "synthesis.importer.report:cmd_report",
+             "an imported corpus: recordings refused by reason, alignment against reference word boundaries, "
+             "inner-lip opening of bilabials against open vowels, landmark jitter")
+    p.add_argument("corpus", metavar="DIR")
+    p.add_argument("--reference", default=None, metavar="SRC",
+                   help="folder of reference word alignments by stem (.align, .TextGrid, .lab), e.g. GRID's own")
 
     p = _cmd(csub, "check", "synthesis.corpus_check:cmd_check",
              "list every problem of a corpus folder (file and reason); exit non-zero if there is one")

@@ -7,6 +7,7 @@ Layout (see README, "Corpus format")::
     CORPUS/<utt>/video.mp4      the talking face, H.264 + AAC
     CORPUS/<utt>/landmarks.npy  (frames, points, 2) float32, pixels
     CORPUS/<utt>/phones.lab     HTK labels: start end label, 100 ns units
+    CORPUS/<utt>/words.lab      optional: the word alignment, same format (lowercase words, sil, sp)
     CORPUS/<utt>/text.txt       the sentence
     CORPUS/<utt>/articulators.npz   demo talker only: named tract trajectories at video rate
     CORPUS/<utt>/mfcc.npy       features: (frames at 100 Hz, 40) cepstra c0..c39
@@ -18,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +65,23 @@ def write_lab(path: str | os.PathLike, phones: list[Phone]) -> None:
     Path(path).write_text("\n".join(lines) + "\n")
 
 
+def parse_fps(value) -> Fraction:
+    """The exact video rate of corpus.json's ``fps``: a number (25, 29.97) or a ratio string ("30000/1001")."""
+    try:
+        fps = Fraction(value) if not isinstance(value, float) else Fraction(value).limit_denominator(1001)
+    except (TypeError, ValueError, ZeroDivisionError):
+        raise CorpusError(f"fps={value!r} must be a positive number or a ratio such as '30000/1001'") from None
+    if isinstance(value, bool) or fps <= 0:
+        raise CorpusError(f"fps={value!r} must be a positive number or a ratio such as '30000/1001'")
+    return fps
+
+
+def fps_to_json(fps: Fraction):
+    """corpus.json's form of a video rate: an int when whole (25), else the exact ratio ("30000/1001")."""
+    fps = Fraction(fps)
+    return int(fps) if fps.denominator == 1 else f"{fps.numerator}/{fps.denominator}"
+
+
 def speech_span(phones: list[Phone]) -> tuple[float, float]:
     """(start, end) in seconds from the start of the first to the end of the last non-``sil`` phone."""
     speech = [p for p in phones if p.label != "sil"]
@@ -85,8 +104,15 @@ class Corpus:
             raise CorpusError(f"{meta_path}: not valid JSON ({exc})") from exc
 
     @property
-    def fps(self) -> int:
-        return int(self.meta["fps"])
+    def frame_rate(self) -> Fraction:
+        """The exact video rate (30000/1001 for NTSC video): use it where frame times must not drift."""
+        return parse_fps(self.meta["fps"])
+
+    @property
+    def fps(self) -> int | float:
+        """The video rate as a number for arithmetic: an int when whole (25, 30), else a float (29.97...)."""
+        fps = self.frame_rate
+        return int(fps) if fps.denominator == 1 else float(fps)
 
     @property
     def audio_rate(self) -> int:

@@ -9,7 +9,7 @@ What is checked (see :mod:`synthesis.corpus` and the README's "Corpus format"):
 - landmark frames, video frames and the audio duration agree within one frame
   (:func:`synthesis.media.frame_count` of the audio duration is the reference);
 - ``phones.lab``: readable, labels in the phone set, no overlaps, no gaps, covering the audio from 0 to
-  its end (within one frame).
+  its end (within one frame); ``words.lab`` where present likewise, with lowercase words.
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .corpus import SPLITS, CorpusError, read_lab
+from .corpus import SPLITS, CorpusError, parse_fps, read_lab
 from .media import MediaError, frame_count, probe_mp4, read_audio
 from .phonetics import PHONE_SET
 
@@ -66,9 +66,10 @@ def check_corpus(root, *, progress: bool = False) -> tuple[list[Problem], Summar
             problems.append(Problem(meta_path, f"no {key!r} entry"))
     if problems:
         return problems, None
-    fps = meta["fps"]
-    if not isinstance(fps, (int, float)) or fps <= 0:
-        return [Problem(meta_path, f"fps={fps!r} must be a positive number")], None
+    try:
+        fps = parse_fps(meta["fps"])
+    except CorpusError as exc:
+        return [Problem(meta_path, str(exc))], None
     n_points = len(meta["landmark_names"]) if isinstance(meta["landmark_names"], list) else None
     if n_points is None:
         problems.append(Problem(meta_path, "landmark_names must be a list of names"))
@@ -149,11 +150,16 @@ def check_utterance(d: Path, *, fps: float, n_points: int | None, demo: bool) ->
 
     if (d / "phones.lab").is_file():
         problems += check_labels(d / "phones.lab", duration, tolerance_s=1.0 / fps)
+    if (d / "words.lab").is_file():
+        problems += check_labels(d / "words.lab", duration, tolerance_s=1.0 / fps, words=True)
     return problems, duration
 
 
-def check_labels(path: Path, duration: float | None, *, tolerance_s: float) -> list[Problem]:
-    """Problems of an HTK label file: unreadable, unknown labels, overlaps, gaps, not covering the audio."""
+def check_labels(path: Path, duration: float | None, *, tolerance_s: float, words: bool = False) -> list[Problem]:
+    """Problems of an HTK label file: unreadable, unknown labels, overlaps, gaps, not covering the audio.
+
+    ``words``: a word alignment (``words.lab``), whose labels are lowercase words, ``sil`` and ``sp``.
+    """
     try:
         phones = read_lab(path)
     except (CorpusError, UnicodeDecodeError) as exc:
@@ -161,7 +167,11 @@ def check_labels(path: Path, duration: float | None, *, tolerance_s: float) -> l
     if not phones:
         return [Problem(path, "no labels")]
     problems = []
-    unknown = sorted({p.label for p in phones if p.label not in PHONE_SET})
+    if words:
+        upper = sorted({p.label for p in phones if p.label != p.label.lower()})
+        if upper:
+            problems.append(Problem(path, f"words must be lowercase, got {', '.join(upper)}"))
+    unknown = [] if words else sorted({p.label for p in phones if p.label not in PHONE_SET})
     if unknown:
         problems.append(Problem(path, f"labels not in the phone set (lowercase ARPAbet without stress digits, sil, "
                                       f"sp): {', '.join(unknown)}"))

@@ -109,7 +109,7 @@ def write_mp4(
     path: str | os.PathLike,
     frames: Iterable[np.ndarray],
     *,
-    fps: int,
+    fps: int | Fraction,
     audio: np.ndarray | None = None,
     rate: int | None = None,
 ) -> int:
