@@ -28,7 +28,7 @@ class AlignError(ValueError):
 
 def read_lexicon(path: str | os.PathLike) -> dict[str, str]:
     """Pronunciations in CMU format (``word  PH1 PH2 ...``, ``;;;`` comments, stress digits allowed)."""
-    from synthesis.importer.transcripts import normalise_word
+    from synthesis.corpus.importer.transcripts import normalise_word
 
     lexicon = {}
     path = Path(path)

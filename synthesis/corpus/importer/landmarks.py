@@ -46,7 +46,7 @@ class FaceError(ValueError):
 
 def landmark_names() -> list[str]:
     """The corpus's names of the 34 points: the demo talker's, in its order."""
-    from synthesis.face import LANDMARK_NAMES
+    from synthesis.corpus.demo_talker.face import LANDMARK_NAMES
 
     return list(LANDMARK_NAMES)
 

@@ -36,8 +36,8 @@ def word_boundaries(words) -> list[float]:
 
 def alignment_errors(corpus: Corpus, reference: Path) -> tuple[np.ndarray, int]:
     """(|boundary error| s of every word boundary, utterances compared) against reference alignments."""
-    from synthesis.importer.recordings import TRANSCRIPT_EXTS
-    from synthesis.importer.transcripts import read_transcript
+    from synthesis.corpus.importer.recordings import TRANSCRIPT_EXTS
+    from synthesis.corpus.importer.transcripts import read_transcript
 
     refs = {p.stem: p for p in sorted(reference.rglob("*")) if p.suffix.lower() in TRANSCRIPT_EXTS[1:]}
     errors, n = [], 0

@@ -1,9 +1,9 @@
 """``python -m synthesis corpus import SRC OUT``: a folder of recordings of one talker in, a corpus out.
 
 Per recording (:func:`import_one`): decode sound and picture onto one time line
-(:mod:`synthesis.importer.recordings`), read the transcript or spell a GRID name
-(:mod:`synthesis.importer.transcripts`), force-align phones and words with PocketSphinx
-(:mod:`synthesis.importer.align`), track the face with dlib (:mod:`synthesis.importer.landmarks`), and
+(:mod:`synthesis.corpus.importer.recordings`), read the transcript or spell a GRID name
+(:mod:`synthesis.corpus.importer.transcripts`), force-align phones and words with PocketSphinx
+(:mod:`synthesis.corpus.importer.align`), track the face with dlib (:mod:`synthesis.corpus.importer.landmarks`), and
 write the utterance folder of the corpus format: ``audio.wav``, ``video.mp4`` (the recording's own
 pixels and size, re-encoded H.264 + AAC), ``landmarks.npy``, ``phones.lab``, ``words.lab``,
 ``text.txt``.
@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from synthesis.corpus import SPLITS, fps_to_json, write_lab
-from synthesis.importer.recordings import (
+from synthesis.corpus.importer.recordings import (
     Recording,
     RecordingError,
     decode,
@@ -51,8 +51,8 @@ _WORKER: dict = {}
 
 
 def _init_worker(lexicon: dict[str, str], keep_word_times: bool) -> None:
-    from synthesis.importer.align import Aligner
-    from synthesis.importer.landmarks import Tracker
+    from synthesis.corpus.importer.align import Aligner
+    from synthesis.corpus.importer.landmarks import Tracker
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _WORKER.update(aligner=Aligner(lexicon), tracker=Tracker(), keep_word_times=keep_word_times)
@@ -63,7 +63,7 @@ def import_one(rec: Recording, dest: Path, *, aligner, tracker, keep_word_times:
 
     Raises a ValueError whose message is ``FILE: reason`` if the recording cannot be imported.
     """
-    from synthesis.importer.transcripts import (
+    from synthesis.corpus.importer.transcripts import (
         Transcript,
         grid_sentence,
         read_transcript,
@@ -141,7 +141,7 @@ def tool_versions() -> dict[str, str]:
 
 
 def import_parameters(src: Path, keep_word_times: bool, lexicon_path: str | None) -> dict:
-    from synthesis.importer import align, landmarks
+    from synthesis.corpus.importer import align, landmarks
 
     lex = Path(lexicon_path).read_bytes() if lexicon_path else b""
     return {"talker": "imported recordings", "version": IMPORT_VERSION, "source": str(src.resolve()),
@@ -157,7 +157,7 @@ def import_parameters(src: Path, keep_word_times: bool, lexicon_path: str | None
 
 def _prepare_out(out: Path, params: dict) -> None:
     """Create OUT, or check that it holds an import of the same parameters; never touch anything else."""
-    from synthesis.demo_talker import recorded_parameters
+    from synthesis.corpus.demo_talker.build import recorded_parameters
 
     if out.exists() and not out.is_dir():
         raise ImportError_(f"{out}: exists and is not a folder; choose another OUT")
@@ -204,7 +204,7 @@ def import_corpus(src, out, *, workers: int | None = None, shard: tuple[int, int
     """
     from tqdm import tqdm
 
-    from synthesis.importer.align import read_lexicon
+    from synthesis.corpus.importer.align import read_lexicon
 
     src, out = Path(src), Path(out)
     if not src.is_dir():
@@ -263,7 +263,7 @@ def import_corpus(src, out, *, workers: int | None = None, shard: tuple[int, int
 
 
 def _video_exts():
-    from synthesis.importer.recordings import VIDEO_EXTS
+    from synthesis.corpus.importer.recordings import VIDEO_EXTS
 
     return VIDEO_EXTS
 
@@ -276,8 +276,8 @@ def _shard_of(stems: list[str], k: int, n: int) -> list[str]:
 
 def _finish(out: Path, params: dict, problems: list[str]) -> dict:
     """corpus.json (with the split) and import_report.json, from the utterance folders now in OUT."""
-    from synthesis.demo_talker import split_of
-    from synthesis.importer.landmarks import landmark_names
+    from synthesis.corpus.demo_talker.build import split_of
+    from synthesis.corpus.importer.landmarks import landmark_names
 
     done = sorted(d.name for d in out.iterdir() if d.is_dir() and not d.name.startswith(".") and is_complete(d))
     if len(done) < 3:
