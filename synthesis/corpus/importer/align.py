@@ -58,9 +58,9 @@ def to_pcm16k(audio: np.ndarray, rate: int) -> bytes:
 class Aligner:
     """PocketSphinx with the dictionary and any lexicon additions.
 
-    Each alignment runs in a fresh decoder (0.1 s to make): a decoder carries its cepstral mean over from
-    one utterance to the next, which made one GRID sentence in eight fail to align after others, and made
-    the result depend on the order the utterances came in.
+    Each alignment runs in a fresh decoder (0.1 s to make): a decoder carries its running cepstral mean
+    over from one utterance to the next, which would make an utterance's alignment depend on the ones
+    the same worker aligned before it, and so on the number of workers.
     """
 
     def __init__(self, lexicon: dict[str, str] | None = None):
@@ -91,10 +91,9 @@ class Aligner:
         d = self.decoder = self._decoder()
         try:
             d.set_align_text(" ".join(words))
-            for _ in range(2):  # the first run only estimates this recording's cepstral mean (see above)
-                d.start_utt()
-                d.process_raw(pcm, full_utt=True)
-                d.end_utt()
+            d.start_utt()
+            d.process_raw(pcm, full_utt=True)
+            d.end_utt()
             path = [(s.word, s.start_frame * FRAME_S, (s.end_frame + 1) * FRAME_S) for s in d.seg()
                     if s.end_frame >= s.start_frame and s.word not in ("<s>", "</s>")]
         except RuntimeError:  # no path through the words reaches the end of the audio

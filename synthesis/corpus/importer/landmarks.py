@@ -25,8 +25,10 @@ from pathlib import Path
 import numpy as np
 
 UPSCALE = 4  # the face region is upscaled this many times before the predictor runs
-#: face boxes of the averaged runs: (dx, dy) in box widths, and a scale
-JITTER = ((0, 0, 1.0), (-0.02, 0, 1.0), (0.02, 0, 1.0), (0, -0.02, 1.0), (0, 0.02, 1.0), (0, 0, 0.96), (0, 0, 1.04))
+#: face boxes of the averaged runs: (dx, dy) in box widths, and a scale. On GRID s1 the RMS second
+#: difference of the points at rest is 0.66 px from one box, 0.47 from three, 0.30 from these five and
+#: 0.31 from seven (two scales added)
+JITTER = ((0, 0, 1.0), (-0.02, 0, 1.0), (0.02, 0, 1.0), (0, -0.02, 1.0), (0, 0.02, 1.0))
 DETECT_EVERY = 3  # the face detector runs on every third frame; the box is interpolated between
 MAX_GAP_S = 0.2  # longest run of frames without a face that is interpolated
 MARGIN = 0.35  # the upscaled region extends the face box by this share on every side
