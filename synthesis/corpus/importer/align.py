@@ -94,7 +94,7 @@ class Aligner:
             d.start_utt()
             d.process_raw(pcm, full_utt=True)
             d.end_utt()
-            path = [(s.word, s.start_frame * FRAME_S, (s.end_frame + 1) * FRAME_S) for s in d.seg()
+            path = [(s.word, s.start_frame * FRAME_S, (s.end_frame + 1) * FRAME_S) for s in d.seg() or []
                     if s.end_frame >= s.start_frame and s.word not in ("<s>", "</s>")]
         except RuntimeError:  # no path through the words reaches the end of the audio
             return None, None

@@ -25,11 +25,12 @@ from pathlib import Path
 import numpy as np
 
 UPSCALE = 4  # the face region is upscaled this many times before the predictor runs
-#: face boxes of the averaged runs: (dx, dy) in box widths, and a scale. On GRID s1 the RMS second
-#: difference of the points at rest is 0.66 px from one box, 0.47 from three, 0.30 from these five and
-#: 0.31 from seven (two scales added)
-JITTER = ((0, 0, 1.0), (-0.02, 0, 1.0), (0.02, 0, 1.0), (0, -0.02, 1.0), (0, 0.02, 1.0))
-DETECT_EVERY = 3  # the face detector runs on every third frame; the box is interpolated between
+#: face boxes of the averaged runs: (dx, dy) in box widths, and a scale. On GRID s1 (bbaf2n) the RMS
+#: second difference in time of the points at rest, before the temporal filter, is 0.66 px from one box,
+#: 0.47 from three and 0.30 from five; after it 0.13 from these three and 0.12 from five, at 40 % more
+#: time for the whole import
+JITTER = ((0, 0, 1.0), (0, -0.02, 1.0), (0, 0.02, 1.0))
+DETECT_EVERY = 5  # the face detector runs on every fifth frame; the box is interpolated between
 MAX_GAP_S = 0.2  # longest run of frames without a face that is interpolated
 MARGIN = 0.35  # the upscaled region extends the face box by this share on every side
 
