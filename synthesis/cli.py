@@ -71,6 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("corpus", metavar="DIR")
     p.add_argument("--reference", default=None, metavar="SRC",
                    help="folder of reference word alignments by stem (.align, .TextGrid, .lab), e.g. GRID's own")
+    p.add_argument("--figures", default=None, metavar="OUT",
+                   help="also write mouth crops of bilabial closures and open vowels as PNG into OUT")
 
     p = _cmd(csub, "check", "synthesis.corpus.check:cmd_check",
              "list every problem of a corpus folder (file and reason); exit non-zero if there is one")

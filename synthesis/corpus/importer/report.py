@@ -81,6 +81,51 @@ def segment_extremes(corpus: Corpus, ids: list[str]) -> tuple[list[float], list[
     return closest, widest
 
 
+def segment_frames(corpus: Corpus, ids: list[str], labels: tuple[str, ...], pick) -> list[tuple[str, str, int, float]]:
+    """[(utt, label, frame, opening px)] of every segment of ``labels``: the frame ``pick`` (np.argmin or
+    np.argmax) chooses by inner-lip opening among the frames inside the segment."""
+    names = list(corpus.meta["landmark_names"])
+    out = []
+    for utt in ids:
+        opening = inner_lip_opening(corpus.landmarks(utt), names)
+        t = np.arange(len(opening)) / corpus.fps
+        for p in corpus.phones(utt):
+            if p.label in labels:
+                inside = np.flatnonzero((t >= p.start) & (t < p.end))
+                if not len(inside):
+                    inside = np.array([int(np.clip(round((p.start + p.end) / 2 * corpus.fps), 0, len(t) - 1))])
+                k = int(inside[pick(opening[inside])])
+                out.append((utt, p.label, k, float(opening[k])))
+    return out
+
+
+def mouth_sheet(corpus: Corpus, picks: list[tuple[str, str, int, float]], path: Path, *, scale: int = 6) -> None:
+    """A PNG of mouth crops (upscaled ``scale`` times, nearest neighbour: the pixels as they are) with the
+    outer lip in green and the inner lip in red, captioned ``utt label frame opening``."""
+    import cv2
+
+    from synthesis.media import read_video_frames
+
+    tiles = []
+    for utt, label, k, opening in picks:
+        frame = read_video_frames(corpus.path(utt, "video.mp4"))[k]
+        lm = corpus.landmarks(utt)[k]
+        cx, cy = lm[:12].mean(axis=0)
+        x0, y0 = int(cx) - 32, int(cy) - 20
+        crop = np.ascontiguousarray(frame[max(0, y0): y0 + 40, max(0, x0): x0 + 64][:, :, ::-1])
+        crop = cv2.resize(crop, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+        for i, (x, y) in enumerate(lm[:20]):
+            centre = (int(round((x - x0 + 0.5) * scale)), int(round((y - y0 + 0.5) * scale)))
+            cv2.circle(crop, centre, 3, (0, 200, 0) if i < 12 else (0, 0, 255), -1, cv2.LINE_AA)
+        cv2.putText(crop, f"{utt} /{label}/ frame {k}: {opening:.1f} px", (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.42,
+                    (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(crop)
+    rows = [np.concatenate(tiles[i: i + 4], axis=1) for i in range(0, len(tiles) - len(tiles) % 4 or 4, 4)]
+    width = max(r.shape[1] for r in rows)
+    rows = [np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0))) for r in rows]
+    cv2.imwrite(str(path), np.concatenate(rows, axis=0))
+
+
 def jitter(corpus: Corpus, ids: list[str]) -> tuple[float, float]:
     """(RMS second difference px over all frames, over the frames of leading/trailing sil)."""
     all_d2, rest_d2 = [], []
@@ -135,6 +180,18 @@ def cmd_report(args) -> int:
         b, o = np.median(closest), np.median(widest)
         print(f"inner-lip opening: closest in each /p b m/ median {b:.2f} px ({len(closest)} segments), widest in "
               f"each /aa ae ah ao aw ay/ median {o:.2f} px ({len(widest)} segments): ratio {b / o:.3f}")
+    if args.figures:
+        out = Path(args.figures)
+        out.mkdir(parents=True, exist_ok=True)
+        rng = np.random.default_rng(0)
+        for name, labels, pick in (("bilabials", BILABIALS, np.argmin), ("open-vowels", OPEN_VOWELS, np.argmax)):
+            segs = segment_frames(c, ids, labels, pick)
+            segs.sort(key=lambda s: s[3])
+            # the median segment and its neighbours, then a random sample: what is typical, not the extremes
+            mid = len(segs) // 2
+            chosen = segs[max(0, mid - 2): mid + 2] + [segs[i] for i in sorted(rng.choice(len(segs), 4, replace=False))]
+            mouth_sheet(c, chosen, out / f"real-talker-{name}.png")
+            print(f"{out / f'real-talker-{name}.png'}: the {name} around the median and four at random")
     all_j, rest_j = jitter(c, ids)
     print(f"landmark jitter (RMS second difference in time): {all_j:.3f} px over all frames, {rest_j:.3f} px over "
           "the leading and trailing silences")
