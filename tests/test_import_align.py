@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from synthesis.corpus import PHONE_SET
-from synthesis.corpus.importer.align import AlignError, Aligner, read_lexicon
+from synthesis.corpus.importer.align import Aligner, AlignError, read_lexicon
 from synthesis.corpus.importer.recordings import Recording, decode
 from synthesis.corpus.importer.transcripts import read_transcript
 

@@ -51,7 +51,7 @@ def test_words_are_the_transcripts_and_a_grid_name_gives_the_sentence(grid_corpu
     from synthesis.corpus import Corpus, read_lab
 
     corpus = Corpus(grid_corpus)
-    words = lambda u: [w.label for w in read_lab(corpus.path(u, "words.lab")) if w.label not in ("sil", "sp")]  # noqa: E731
+    words = lambda u: [w.label for w in read_lab(corpus.path(u, "words.lab")) if w.label not in ("sil", "sp")]
     assert words("bbaf2n") == ["bin", "blue", "at", "f", "two", "now"]
     assert words("lbad8p") == ["lay", "blue", "at", "d", "eight", "please"]
     assert corpus.text("lbad8p") == "lay blue at d eight please"

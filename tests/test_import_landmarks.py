@@ -4,7 +4,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from synthesis.corpus.importer.landmarks import IBUG_INDEX, INNER_PAIRS, FaceError, landmark_names, smooth
+from synthesis.corpus.importer.landmarks import (
+    IBUG_INDEX,
+    INNER_PAIRS,
+    FaceError,
+    landmark_names,
+    smooth,
+)
 
 GRID = Path(__file__).parent / "fixtures" / "grid"
 
@@ -28,7 +34,7 @@ def test_the_temporal_filter_steadies_jitter_but_keeps_a_one_frame_closure():
     lm[:, lo, 1] += 5.0  # lips 5 px apart ...
     lm[20, lo, 1] = lm[20, up, 1]  # ... closed in frame 20 alone
     out = smooth(lm)
-    d2 = lambda x: np.sqrt(np.mean((x[2:] - 2 * x[1:-1] + x[:-2]) ** 2))  # noqa: E731
+    d2 = lambda x: np.sqrt(np.mean((x[2:] - 2 * x[1:-1] + x[:-2]) ** 2))
     assert d2(out[:, :12]) < 0.6 * d2(lm[:, :12])
     assert out[20, lo, 1] - out[20, up, 1] == pytest.approx(0.0, abs=1e-9)
     assert np.abs(out[:, lo, 1] - out[:, up, 1]).max() <= 5.0 + 1.5

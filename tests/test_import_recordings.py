@@ -9,7 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from synthesis.corpus.importer.recordings import Recording, RecordingError, decode, find_recordings
+from synthesis.corpus.importer.recordings import (
+    Recording,
+    RecordingError,
+    decode,
+    find_recordings,
+)
 
 
 def _write(path: Path, pts_s: list[float], *, rate: Fraction, audio_start_s: float | None = 0.0,

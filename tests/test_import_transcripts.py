@@ -3,7 +3,11 @@ from pathlib import Path
 
 import pytest
 
-from synthesis.corpus.importer.transcripts import TranscriptError, grid_sentence, read_transcript
+from synthesis.corpus.importer.transcripts import (
+    TranscriptError,
+    grid_sentence,
+    read_transcript,
+)
 
 GRID = Path(__file__).parent / "fixtures" / "grid"
 
