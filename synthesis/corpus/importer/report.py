@@ -34,13 +34,14 @@ def word_boundaries(words) -> list[float]:
     return out
 
 
-def alignment_errors(corpus: Corpus, reference: Path) -> tuple[np.ndarray, int]:
-    """(|boundary error| s of every word boundary, utterances compared) against reference alignments."""
+def alignment_errors(corpus: Corpus, reference: Path) -> tuple[np.ndarray, np.ndarray, int]:
+    """(|error| s of every word boundary, whether each is inside the sentence (not its first word's start
+    or its last word's end, where speech meets silence), utterances compared) against reference alignments."""
     from synthesis.corpus.importer.recordings import TRANSCRIPT_EXTS
     from synthesis.corpus.importer.transcripts import read_transcript
 
     refs = {p.stem: p for p in sorted(reference.rglob("*")) if p.suffix.lower() in TRANSCRIPT_EXTS[1:]}
-    errors, n = [], 0
+    errors, inside, n = [], [], 0
     for utt in corpus.ids():
         if utt not in refs or not corpus.path(utt, "words.lab").is_file():
             continue
@@ -53,8 +54,9 @@ def alignment_errors(corpus: Corpus, reference: Path) -> tuple[np.ndarray, int]:
             a = [t for s, e in ref.times for t in (s, e)]
             b = [t for s, e in ours for t in (s, e)]
         errors += list(np.abs(np.subtract(a, b)))
+        inside += [0 < i < len(a) - 1 for i in range(len(a))]
         n += 1
-    return np.array(errors), n
+    return np.array(errors), np.array(inside, bool), n
 
 
 def inner_lip_opening(lm: np.ndarray, names: list[str]) -> np.ndarray:
@@ -167,11 +169,13 @@ def cmd_report(args) -> int:
     print(f"corpus {c.root}: {len(ids)} utterances (train {len(c.ids('train'))}, val {len(c.ids('val'))}, "
           f"test {len(c.ids('test'))}) at {c.meta['fps']} fps")
     if args.reference:
-        err, n = alignment_errors(c, Path(args.reference))
+        err, inside, n = alignment_errors(c, Path(args.reference))
         if n:
-            print(f"word boundaries against {args.reference} ({n} utterances, {len(err)} boundaries): median "
-                  f"{np.median(err) * 1000:.1f} ms, 90th percentile {np.percentile(err, 90) * 1000:.1f} ms, "
-                  f"mean {err.mean() * 1000:.1f} ms, within 20 ms {np.mean(err <= 0.02) * 100:.0f} %")
+            print(f"word boundaries against {args.reference} ({n} utterances):")
+            for what, e in (("all", err), ("inside the sentence", err[inside]), ("at its two ends", err[~inside])):
+                print(f"  {what:20s} {len(e):5d} boundaries: median {np.median(e) * 1000:5.1f} ms, 90th percentile "
+                      f"{np.percentile(e, 90) * 1000:5.1f} ms, mean {e.mean() * 1000:5.1f} ms, within 20 ms "
+                      f"{np.mean(e <= 0.02) * 100:3.0f} %")
         else:
             print(f"word boundaries: no utterance of {c.root} has a word alignment under {args.reference}",
                   file=sys.stderr)
