@@ -186,3 +186,19 @@ def test_the_command_line_refuses_text_it_cannot_say(tmp_path, capsys):
     assert main(["corpus", "build", str(tmp_path / "c"), "--sentences", "0"]) == 2
     assert "--sentences=0 must be between 1 and 720" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()
+
+
+def test_the_word_alignment_spans_each_words_phones():
+    from synthesis.corpus.demo_talker import phonetics
+    from synthesis.corpus.demo_talker.build import phones_of, words_of_phones
+
+    text = "Bob saw a map, and we won."
+    segs = phonetics.segments_for(text, np.random.default_rng(0))
+    phones = phones_of(segs)
+    words = words_of_phones(phones, segs, text)
+    assert [w.label for w in words if w.label not in ("sil", "sp")] == ["bob", "saw", "a", "map", "and", "we", "won"]
+    assert words[0].label == words[-1].label == "sil"
+    assert (words[0].start, words[-1].end) == (phones[0].start, phones[-1].end)
+    assert all(a.end == b.start for a, b in zip(words, words[1:]))
+    starts = {p.start for p in phones}
+    assert all(w.start in starts for w in words)

@@ -148,6 +148,19 @@ def phones_of(segs: list[phonetics.Segment]) -> list[Phone]:
     return out
 
 
+def words_of_phones(phones: list[Phone], segs: list[phonetics.Segment], text: str) -> list[Phone]:
+    """The word alignment (words.lab): each word spans its phones; sil and sp stay as they are."""
+    words = [w for w, _ in phonetics.words_of(text)]
+    out, last = [], None
+    for p, s in zip(phones, segs):
+        if s.word is not None and s.word == last:
+            out[-1] = Phone(out[-1].start, p.end, out[-1].label)
+        else:
+            out.append(Phone(p.start, p.end, p.label if s.word is None else words[s.word]))
+        last = s.word
+    return out
+
+
 def make_utterance(sentence: Sentence, seed: int, dest: Path, workdir: Path) -> float:
     """Synthesise one utterance into the folder ``dest`` (created). Returns its audio duration, s."""
     rng = np.random.default_rng([seed, int(sentence.utt[3:])])
@@ -175,6 +188,7 @@ def make_utterance(sentence: Sentence, seed: int, dest: Path, workdir: Path) -> 
     np.save(dest / "landmarks.npy", landmarks.astype(np.float32))
     np.savez(dest / "articulators.npz", rest_weight=rest.astype(np.float32), **traj)
     write_lab(dest / "phones.lab", phones)
+    write_lab(dest / "words.lab", words_of_phones(phones, segs, sentence.text))
     (dest / "text.txt").write_text(sentence.text + "\n")
     return duration
 
