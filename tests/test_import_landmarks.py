@@ -67,3 +67,21 @@ def test_a_long_gap_without_a_face_refuses_the_recording_naming_the_frames(track
     cut[20:40] = 128  # 0.8 s
     with pytest.raises(FaceError, match=r"bbaf2n\.mkv: no face in frames 20-39 \(0\.80 s\)"):
         tracker.track(cut, 25, where=Path("bbaf2n.mkv"))
+
+
+def test_pressed_lips_are_closed_and_parted_lips_left_alone():
+    from synthesis.corpus.importer.landmarks import OUTER_PAIRS, close_pressed_lips
+
+    lip, skin, cavity = (170, 80, 85), (225, 180, 150), (40, 15, 20)
+    frame = np.zeros((60, 80, 3), np.uint8) + np.array(skin, np.uint8)
+    frame[20:40, 20:60] = lip
+    lm = np.zeros((34, 2))
+    for (up, lo), (o_up, o_lo) in zip(INNER_PAIRS, OUTER_PAIRS):
+        x = 30.0 + 10 * INNER_PAIRS.index((up, lo))
+        lm[up], lm[lo], lm[o_up], lm[o_lo] = (x, 28.5), (x, 31.5), (x, 21.0), (x, 39.0)
+    parted = frame.copy()
+    parted[29:31, 20:60] = cavity  # a 2 px dark gap between the lips
+    out = close_pressed_lips(np.stack([frame, parted]), np.stack([lm, lm]))
+    for up, lo in INNER_PAIRS:
+        assert out[0, up, 1] == out[0, lo, 1] == 30.0  # nothing but lip between them: closed at the midpoint
+        assert (out[1, up, 1], out[1, lo, 1]) == (28.5, 31.5)  # the cavity shows: dlib's points stay

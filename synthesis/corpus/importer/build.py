@@ -36,7 +36,7 @@ from synthesis.corpus.importer.recordings import (
 )
 from synthesis.media import atomic_path, write_mp4, write_wav
 
-IMPORT_VERSION = 1  # bump when the output of an import changes for the same input and options
+IMPORT_VERSION = 2  # bump when the output of an import changes for the same input and options
 UTT_FILES = ("audio.wav", "video.mp4", "landmarks.npy", "phones.lab", "words.lab", "text.txt")
 MARKER = ".import.json"  # the parameters of an import in progress (corpus.json's "build" when done)
 REPORT = "import_report.json"
@@ -63,6 +63,8 @@ def import_one(rec: Recording, dest: Path, *, aligner, tracker, keep_word_times:
 
     Raises a ValueError whose message is ``FILE: reason`` if the recording cannot be imported.
     """
+    from synthesis.corpus.importer.landmarks import close_pressed_lips
+    from synthesis.media import read_video_frames
     from synthesis.corpus.importer.transcripts import (
         Transcript,
         grid_sentence,
@@ -94,6 +96,8 @@ def import_one(rec: Recording, dest: Path, *, aligner, tracker, keep_word_times:
     dest.mkdir(parents=True)
     write_wav(dest / "audio.wav", media.audio, media.rate)
     write_mp4(dest / "video.mp4", frames, fps=media.fps, audio=media.audio, rate=media.rate)
+    # closures are read off the corpus's own frames, which the AAM will be built from
+    landmarks = close_pressed_lips(read_video_frames(dest / "video.mp4")[: len(landmarks)], landmarks)
     np.save(dest / "landmarks.npy", landmarks)
     write_lab(dest / "phones.lab", phones)
     write_lab(dest / "words.lab", words)
@@ -150,7 +154,8 @@ def import_parameters(src: Path, keep_word_times: bool, lexicon_path: str | None
             "lexicon_sha256": hashlib.sha256(lex).hexdigest() if lexicon_path else None,
             "aligner": "pocketsphinx en-us acoustic model + CMU dictionary",
             "landmarks": f"dlib 68-point iBUG predictor (face-recognition-models), upscaled x{landmarks.UPSCALE}, "
-                         f"{len(landmarks.JITTER)} jittered boxes averaged, [1 2 1]/4 in time keeping closures; "
+                         f"{len(landmarks.JITTER)} jittered boxes averaged, [1 2 1]/4 in time keeping closures, inner lips "
+                         f"closed where nothing between them differs from lip by Lab dE > {landmarks.NOT_LIP_DELTA_E:g}; "
                          f"gaps up to {landmarks.MAX_GAP_S} s interpolated",
             "max_word_s": align.MAX_WORD_S, "tools": tool_versions()}
 
