@@ -91,8 +91,9 @@ def test_features_a_tiny_model_and_a_bundle_work_on_the_import(grid_corpus, tmp_
         assert len(corpus.visual(u)) == len(corpus.landmarks(u))
     model = SWDNNModel(SWDNNConfig(hidden=32, layers=1), TrainConfig(epochs=2, batch_size=32)).fit(corpus)
     model.save(tmp_path / "swdnn.pt")
+    # a 2-epoch network's mouth hardly moves, so its sync cannot be estimated: the parts are what is tested
     manifest = make_bundle(corpus, [("SW-DNN", str(tmp_path / "swdnn.pt"))], tmp_path / "grid.zip",
-                           sentences=1, workers=1)
+                           sentences=1, workers=1, allow_offsets=True)
     assert manifest["conditions"] == ["GT", "SW-DNN"] and len(manifest["sentences"]) == 1
     with zipfile.ZipFile(tmp_path / "grid.zip") as z:
         assert sorted(n for n in z.namelist() if n.endswith(".mp4")) == sorted(manifest["sentences"][0]["clips"].values())
