@@ -15,7 +15,12 @@ Three linear models, after Cootes, Edwards and Taylor (1998):
    so a pixel of shape weighs like a grey level of texture; a third PCA gives ``y = b @ Q`` of at most
    ``max_dims`` (the paper's 47) dimensions.
 
-:meth:`AAM.render` draws a vector ``y`` on the canvas of the mean training frame at the mean pose.
+:meth:`AAM.render` draws a vector ``y`` over real pixels: over a recorded frame at that frame's head pose
+(the similarity transform of its landmarks places the synthesised lower face), by default over the
+*canvas frame*, the one training frame whose aligned shape is nearest the mean shape. The mean of many
+frames is not a face one can draw on: on a real talker it is blurred by head motion and blinks. The
+seam is feathered: the rendered mesh is opaque inside the landmarks' hull and fades into the frame
+across the outer half of the mesh margin.
 The model is saved as ``aam.npz``; :attr:`AAM.hash` (also :func:`aam_hash` of a file) identifies its
 content, and models record it so they never render with the wrong AAM.
 """
@@ -30,7 +35,7 @@ from typing import Iterable
 
 import numpy as np
 
-FORMAT = 2  # 2: the mesh has margin points outside the landmarks' hull
+FORMAT = 3  # 2: the mesh has margin points outside the landmarks' hull; 3: a real canvas frame
 
 
 class AAMError(ValueError):
@@ -184,7 +189,9 @@ class AAM:
     (k_s, 2 * (points + hull)), ``triangles_`` (T, 3), the reference pixels ``pixels_`` (n_pix, 2) (x, y) with their
     ``pixel_vertices_`` (n_pix, 3) and ``barycentric_`` (n_pix, 3), ``mean_texture_`` (n_pix * 3,) RGB,
     ``texture_components_`` (k_a, n_pix * 3), ``shape_weight_`` r, ``combined_components_`` (n_params,
-    k_s + k_a), ``mean_frame_`` (h, w, 3) uint8 and the variances of each PCA.
+    k_s + k_a), ``mean_frame_`` (h, w, 3) uint8 (what the reference box holds outside the mesh),
+    ``canvas_frame_`` (h, w, 3) uint8 with its ``canvas_landmarks_`` (points, 2) (the default frame to
+    draw over) and the variances of each PCA.
     """
 
     def __init__(self, config: AAMConfig = AAMConfig()):
@@ -235,6 +242,10 @@ class AAM:
             raise AAMError(f"{p} landmarks give {len(self.triangles_)} triangles; at most 254 are supported")
         keep = np.unique(np.linspace(0, n - 1, min(n, cfg.max_frames)).round().astype(int))
         kept_set = set(keep.tolist())
+        # the canvas: of the kept frames whose aligned shape is nearest the mean shape (a neutral mouth), the
+        # one nearest the mean frame (a usual head position, eyes open: a blink is far from the mean's eyes)
+        candidates = set(keep[np.argsort(np.linalg.norm(d_shape[keep], axis=1))[:16]].tolist())
+        canvas_candidates = {}
         textures, frame_sum, h_w = None, None, None
         count, kept_done = 0, []
         for i, frame in enumerate(frames):
@@ -250,6 +261,8 @@ class AAM:
                 h_w = frame.shape[:2]
                 self._set_reference_pixels(tri, h_w)
             frame_sum = frame.astype(np.float64) if frame_sum is None else frame_sum + frame
+            if i in candidates:
+                canvas_candidates[i] = frame.copy()
             texture = self._sample(frame, self._augment(landmarks[i]))
             if textures is None:  # (kept frames, n_pix * 3) float32, filled in place
                 textures = np.empty((len(keep), len(texture)), np.float32)
@@ -259,6 +272,8 @@ class AAM:
         if count != n:
             raise AAMError(f"got {count} frames for {n} landmark frames")
         self.mean_frame_ = np.round(frame_sum / len(keep)).astype(np.uint8)
+        canvas = min(canvas_candidates, key=lambda i: np.mean((canvas_candidates[i] - frame_sum / len(keep)) ** 2))
+        self.canvas_frame_, self.canvas_landmarks_ = canvas_candidates[canvas], landmarks[canvas].astype(np.float32)
 
         # 3. appearance PCA of the shape-free textures
         self.mean_texture_ = textures.mean(0)
@@ -411,22 +426,54 @@ class AAM:
         return y
 
     # -------------------------------------------------------------------------------------- rendering
-    def render(self, y: np.ndarray) -> np.ndarray:
-        """Draw one parameter vector (n_params,) on the mean frame's canvas: (h, w, 3) uint8 RGB."""
+    def render(self, y: np.ndarray, *, frame: np.ndarray | None = None,
+               landmarks: np.ndarray | None = None) -> np.ndarray:
+        """Draw one parameter vector (n_params,) over a real frame: (h, w, 3) uint8 RGB.
+
+        ``frame`` (h, w, 3) uint8 with its ``landmarks`` (points, 2) px: the synthesised lower face is
+        placed by that frame's head pose and blended into it; by default the canvas frame.
+        """
         y = self._check_params(y)
         if y.ndim != 1:
             raise AAMError(f"render takes one vector ({self.n_params},), got shape {y.shape}; use render_many")
-        return self._warp(self._box_images(y[None])[0], self._mesh_shape(y))
+        if (frame is None) != (landmarks is None):
+            raise AAMError("render needs a frame and its landmarks together")
+        frames = None if frame is None else [frame]
+        return next(self.render_many(y[None], frames=frames, landmarks=None if landmarks is None else [landmarks]))
 
-    def render_many(self, params: np.ndarray, *, chunk: int = 64):
-        """Yield the (h, w, 3) uint8 frames of (frames, n_params) parameters; textures made in batches."""
+    def render_many(self, params: np.ndarray, *, frames=None, landmarks=None, chunk: int = 64):
+        """Yield the (h, w, 3) uint8 frames of (frames, n_params) parameters; textures made in batches.
+
+        Parameters
+        ----------
+        params : np.ndarray [shape=(n, n_params)]
+        frames : sequence of np.ndarray [shape=(h, w, 3)], uint8 RGB, or None
+            The recorded frames to draw over (a sentence's own video): parameter k is drawn over frame
+            ``min(k, len(frames) - 1)`` at that frame's head pose, so blinks and head motion are the
+            recording's and the same for every set of parameters. None: the canvas frame, for every k.
+        landmarks : np.ndarray [shape=(len(frames), points, 2)], px, or None
+            The landmarks of ``frames`` (they give each frame's pose).
+        """
         params = self._check_params(params)
         if params.ndim != 2:
             raise AAMError(f"AAM parameters must be (frames, {self.n_params}), got shape {params.shape}")
+        if frames is None:
+            if landmarks is not None:
+                raise AAMError("landmarks given without their frames")
+            frames, landmarks = [self.canvas_frame_], self.canvas_landmarks_[None]
+        landmarks = np.asarray(landmarks, np.float64)
+        if len(frames) == 0 or landmarks.shape != (len(frames), self.n_landmarks_, 2):
+            raise AAMError(f"{len(frames)} frames need landmarks of shape ({len(frames)}, {self.n_landmarks_}, 2), "
+                           f"got {landmarks.shape}")
+        poses = {}
         for start in range(0, len(params), chunk):
             y = params[start : start + chunk]
-            for tex_img, shp in zip(self._box_images(y), self._mesh_shape(y)):
-                yield self._warp(tex_img, shp)
+            for k, (tex_img, shp) in enumerate(zip(self._box_images(y), self._mesh_shape(y)), start):
+                j = min(k, len(frames) - 1)
+                if j not in poses:
+                    poses = {j: _invert(self.align(landmarks[j]))}  # frame <- reference
+                    background = self._check_frame(frames[j], self.frame_size)
+                yield self._warp(tex_img, _apply(shp.astype(np.float64), poses[j]), background, feather=True)
 
     def paint(self, texture: np.ndarray, shape: np.ndarray) -> np.ndarray:
         """Warp a shape-free texture (n_pix * 3,) onto a mesh ``shape`` (points + hull, 2; canvas px) over the mean frame."""
@@ -452,11 +499,16 @@ class AAM:
         np.clip(out, 0, 255, out=out)
         return out.astype(np.uint8).reshape(len(y), ry1 - ry0, rx1 - rx0, 3)
 
-    def _warp(self, tex_img: np.ndarray, shape: np.ndarray) -> np.ndarray:
-        """Piecewise-affine warp of a reference-box texture image onto ``shape``, over the mean frame."""
+    def _warp(self, tex_img: np.ndarray, shape: np.ndarray, background: np.ndarray | None = None, *,
+              feather: bool = False) -> np.ndarray:
+        """Piecewise-affine warp of a reference-box texture image onto ``shape`` (points + hull, 2; px).
+
+        Drawn over ``background`` (default the mean frame), opaque (``feather=False``: what the
+        reconstruction is measured on) or with its edge feathered into the background.
+        """
         import cv2
 
-        canvas = self.mean_frame_.copy()
+        canvas = (self.mean_frame_ if background is None else background).copy()
         ids, (x0, y0) = self._triangle_ids(shape)
         if ids is None:
             return canvas
@@ -473,8 +525,25 @@ class AAM:
         map_y = xx * c[1] + yy * c[3] + c[5]
         warped = cv2.remap(tex_img, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         region = canvas[y0 : y0 + h, x0 : x0 + w]
-        cv2.copyTo(warped, (ids > 0).view(np.uint8), region)
+        inside = (ids > 0).view(np.uint8)
+        if not feather:
+            cv2.copyTo(warped, inside, region)
+            return canvas
+        alpha = self._feather(inside, shape)[..., None]
+        region[:] = (warped * alpha + region * (1 - alpha) + 0.5).astype(np.uint8)
         return canvas
+
+    def _feather(self, inside: np.ndarray, shape: np.ndarray) -> np.ndarray:
+        """Opacity (h, w) float32 of a mesh drawn into a frame: 0 outside, rising smoothly from the mesh's
+        edge to 1 at half the margin's width inside it, so the landmarks' hull itself is fully drawn."""
+        import cv2
+
+        lm = shape[: self.n_landmarks_]
+        radius = float(np.sqrt(((lm - lm.mean(0)) ** 2).sum(1).mean()))
+        width = max(0.5 * self.config.margin * radius, 1.0)  # px
+        dist = cv2.distanceTransform(np.pad(inside, 1), cv2.DIST_L2, 3)[1:-1, 1:-1]  # px to the nearest outside pixel
+        t = np.clip((dist - 0.5) / width, 0, 1)
+        return t * t * (3 - 2 * t)  # smoothstep: no visible kink where the fade begins or ends
 
     def _triangle_ids(self, shape: np.ndarray):
         """1 + the index of the triangle covering each pixel centre of ``shape``'s bounding box (0: outside)."""
@@ -502,7 +571,9 @@ class AAM:
         return mask
 
     def reconstruct(self, frame: np.ndarray, landmarks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``render(encode(frame))`` at the frame's own pose: (image (h, w, 3) uint8, landmarks (points, 2) px)."""
+        """The model's reconstruction of a frame at its own pose, drawn opaque over the mean frame (what PSNR
+        inside the mesh measures, with no help from the frame's own pixels): (image (h, w, 3) uint8, landmarks
+        (points, 2) px)."""
         y = self.encode(frame, landmarks)
         mesh = _apply(self._mesh_shape(y).astype(np.float64), _invert(self.align(landmarks)))
         return self.paint(self.texture(y), mesh), mesh[: self.n_landmarks_].astype(np.float32)
@@ -510,7 +581,7 @@ class AAM:
     # ------------------------------------------------------------------------------------------ files
     _ARRAYS = ("mean_shape_", "hull_", "shape_components_", "shape_variances_", "triangles_", "pixels_", "pixel_vertices_",
                "barycentric_", "mean_texture_", "texture_components_", "texture_variances_",
-               "combined_components_", "combined_variances_", "mean_frame_")
+               "combined_components_", "combined_variances_", "mean_frame_", "canvas_frame_", "canvas_landmarks_")
     _SCALARS = ("n_landmarks_", "shape_weight_", "shape_share_", "texture_share_", "combined_share_")
 
     def _state(self) -> dict[str, np.ndarray]:
@@ -539,7 +610,8 @@ class AAM:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "AAM":
-        """Read ``aam.npz``; the stored hash must match the stored content. Format 1 (no mesh margin) loads too."""
+        """Read ``aam.npz``; the stored hash must match the stored content. Formats 1 (no mesh margin) and 2
+        (no canvas frame: it draws over the mean frame at the mean pose, as it did) load too."""
         path = Path(path)
         if not path.is_file():
             raise AAMError(f"{path}: no such AAM file (run `python -m synthesis features` first)")
@@ -556,6 +628,9 @@ class AAM:
             meta["config"]["margin"] = 0.0
             meta["n_landmarks_"] = len(state["mean_shape_"])
             state["hull_"] = np.zeros(0, np.int32)
+        if meta.get("format") in (1, 2):  # before the canvas frame: the mean frame at the mean pose
+            state["canvas_frame_"] = state["mean_frame_"]
+            state["canvas_landmarks_"] = state["mean_shape_"][: meta["n_landmarks_"]]
         elif meta.get("format") != FORMAT:
             raise AAMError(f"{path}: AAM format {meta.get('format')} is not {FORMAT}; rebuild it with "
                            f"`python -m synthesis features CORPUS --force`")

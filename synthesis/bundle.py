@@ -2,7 +2,8 @@
 
 The bundle format is the contract with the site (``evaluation``), see DESIGN.md: ``manifest.json`` and
 the MP4 clips it names, nothing else. All conditions, GT included, go through the same AAM renderer and
-encoder, as in the paper, so that only the motion differs between them.
+encoder, as in the paper, over the same recorded frames of the sentence (its head pose, eyes and
+blinks), so that only the lower face's motion differs between them.
 """
 from __future__ import annotations
 
@@ -46,14 +47,17 @@ def _init_worker(aam_path: str) -> None:
     _AAM = AAM.load(aam_path)
 
 
-def _render_job(job: tuple[str, str, str, int]) -> str:
-    """(params .npy, audio .wav, out .mp4, fps) -> out; runs in a worker holding the AAM."""
-    from .media import read_audio
-    from .render import render_clip
+def _render_job(job: tuple[str, str, str, str]) -> str:
+    """(params .npy, corpus root, utterance, out .mp4) -> out; runs in a worker holding the AAM.
 
-    params_path, audio_path, out_path, fps = job
-    audio, rate = read_audio(audio_path)
-    render_clip(_AAM, np.load(params_path), audio, rate, out_path, fps=fps)
+    Every condition of a sentence is drawn over that sentence's recorded frames at their head poses."""
+    from .render import recorded_frames, render_clip
+
+    params_path, root, utt, out_path = job
+    corpus = Corpus(root)
+    audio, rate = corpus.audio(utt)
+    frames, landmarks = recorded_frames(corpus, utt)
+    render_clip(_AAM, np.load(params_path), audio, rate, out_path, fps=corpus.fps, frames=frames, landmarks=landmarks)
     return out_path
 
 
@@ -84,8 +88,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
             for name, p in params.items():
                 p_path = tmp / f"{ids[utt]}-{name}.npy"
                 np.save(p_path, np.asarray(p, dtype=np.float32))
-                jobs.append((str(p_path), str(corpus.path(utt, "audio.wav")),
-                             str(tmp / "clips" / f"{ids[utt]}-{name}.mp4"), corpus.fps))
+                jobs.append((str(p_path), str(corpus.root), utt, str(tmp / "clips" / f"{ids[utt]}-{name}.mp4")))
         workers = workers or min(len(jobs), os.cpu_count() or 1)
         # spawn, not fork: the parent has run torch and OpenCV threads, and a forked child can deadlock
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),

@@ -70,6 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("params", metavar="PARAMS.npy")
     p.add_argument("--audio", required=True, metavar="AUDIO.wav")
     p.add_argument("--out", required=True, metavar="CLIP.mp4")
+    p.add_argument("--over", metavar="UTT", default=None,
+                   help="draw over this utterance's recorded frames, each at its head pose (default: the AAM's "
+                        "canvas frame, one real training frame)")
 
     # ---- models --------------------------------------------------------------------------------------
     train = sub.add_parser("train", help="train a model on a corpus with features")

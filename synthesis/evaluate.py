@@ -346,18 +346,20 @@ def side_by_side(corpus: Corpus, s: Sentence, conditions: list[str], out_path: P
     from .aam import AAM
     from .media import write_mp4
 
+    from .render import recorded_frames
+
     aam = AAM.load(corpus.aam_path)
     audio, rate = corpus.audio(s.utt)
+    video, landmarks = recorded_frames(corpus, s.utt)  # every panel over the sentence's own frames
     panels = [("GT", s.gt)] + [(c, s.preds[c]) for c in conditions]
 
     def frames():
-        for k in range(len(s.gt)):
-            row = []
-            for label, params in panels:
-                img = np.ascontiguousarray(aam.render(params[k].astype(np.float32)))
+        streams = [aam.render_many(params.astype(np.float32), frames=video, landmarks=landmarks) for _, params in panels]
+        for row in zip(*streams):
+            row = [np.ascontiguousarray(img) for img in row]
+            for img, (label, _) in zip(row, panels):
                 cv2.putText(img, label, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 3, cv2.LINE_AA)
                 cv2.putText(img, label, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (20, 20, 20), 1, cv2.LINE_AA)
-                row.append(img)
             yield np.concatenate(row, axis=1)
 
     write_mp4(out_path, frames(), fps=corpus.fps, audio=audio, rate=rate)

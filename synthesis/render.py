@@ -3,6 +3,11 @@
 Every clip, ground truth or predicted, goes through :func:`render_clip`, so every condition is drawn by
 the same AAM renderer and encoded with the same settings (those of :func:`synthesis.media.write_mp4`:
 H.264 yuv420p + AAC, both streams from time 0, no metadata beyond what playback needs).
+
+A test sentence's clips are drawn over that sentence's own recorded frames (:func:`recorded_frames`),
+each at its frame's head pose: the eyes, blinks and head motion are the recording's and the same in
+every condition, so conditions differ only in the lower face. Audio with no recording of its own
+(``render`` without ``--over``, the live page) is drawn over the AAM's canvas frame.
 """
 from __future__ import annotations
 
@@ -68,8 +73,20 @@ def _prefetch(frames, depth: int = 8):
             t.join(0.01)
 
 
+def recorded_frames(corpus, utt: str) -> tuple[np.ndarray, np.ndarray]:
+    """An utterance's recorded video frames (n, h, w, 3) uint8 and their landmarks (n, points, 2): the
+    background its clips are drawn over (video and landmarks may differ by a frame: the shorter wins)."""
+    from .media import read_video_frames
+
+    video = read_video_frames(corpus.path(utt, "video.mp4"))
+    landmarks = corpus.landmarks(utt)
+    n = min(len(video), len(landmarks))
+    return video[:n], landmarks[:n]
+
+
 def render_clip(aam: AAM, params: np.ndarray, audio: np.ndarray | None, rate: int | None, out_path: str | os.PathLike,
-                *, fps: int, name: str = "parameters") -> int:
+                *, fps: int, name: str = "parameters", frames: np.ndarray | None = None,
+                landmarks: np.ndarray | None = None) -> int:
     """Render AAM parameters and mux them with ``audio`` into an MP4 (written atomically).
 
     Parameters
@@ -84,6 +101,9 @@ def render_clip(aam: AAM, params: np.ndarray, audio: np.ndarray | None, rate: in
     fps : int, video frames per second
     name : str
         What to call the parameters in error messages (a file name).
+    frames, landmarks : np.ndarray [shape=(n, h, w, 3)] and [shape=(n, points, 2)], or None
+        Recorded frames to draw over, each at its own head pose (:func:`recorded_frames`); by default
+        the AAM's canvas frame.
 
     Returns
     -------
@@ -97,7 +117,10 @@ def render_clip(aam: AAM, params: np.ndarray, audio: np.ndarray | None, rate: in
         if abs(expected - len(params)) > 1:
             raise RenderError(f"{name}: {len(params)} frames, but the audio ({len(audio) / rate:.3f} s at {fps} fps) "
                               f"needs {expected}")
-    return write_mp4(out_path, _prefetch(aam.render_many(params)), fps=fps, audio=audio, rate=rate)
+    if frames is not None and len(frames) < len(params) - 1:
+        raise RenderError(f"{name}: {len(params)} frames, but only {len(frames)} recorded frames to draw them over")
+    return write_mp4(out_path, _prefetch(aam.render_many(params, frames=frames, landmarks=landmarks)), fps=fps,
+                     audio=audio, rate=rate)
 
 
 def cmd_render(args) -> int:
@@ -118,7 +141,13 @@ def cmd_render(args) -> int:
     except RenderError as exc:
         raise RenderError(f"{exc} (the AAM of {corpus.aam_path})") from None
     audio, rate = read_audio(args.audio)
-    n = render_clip(aam, params, audio, rate, args.out, fps=corpus.fps, name=str(path))
+    frames = landmarks = None
+    if args.over is not None:
+        if args.over not in corpus.ids():
+            raise RenderError(f"--over {args.over}: no such utterance in {corpus.root}")
+        frames, landmarks = recorded_frames(corpus, args.over)
+    n = render_clip(aam, params, audio, rate, args.out, fps=corpus.fps, name=str(path), frames=frames,
+                    landmarks=landmarks)
     print(f"{args.out}: {n} frames at {corpus.fps} fps, {len(audio) / rate:.2f} s of audio", file=sys.stderr)
     return 0
 

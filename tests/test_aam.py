@@ -22,9 +22,13 @@ def face_clip(n: int, seed: int):
 
 
 @pytest.fixture(scope="module")
-def trained():
-    frames, landmarks = face_clip(360, seed=1)
-    return AAM(AAMConfig(max_frames=240)).fit(frames, landmarks)
+def training():
+    return face_clip(360, seed=1)
+
+
+@pytest.fixture(scope="module")
+def trained(training):
+    return AAM(AAMConfig(max_frames=240)).fit(*training)
 
 
 @pytest.fixture(scope="module")
@@ -76,13 +80,60 @@ def test_encoding_ignores_head_pose(trained, unseen):
     assert np.argmin(dist) == 5 and np.sort(dist)[1] > 3 * dist[5]
 
 
-def test_render_draws_on_the_mean_frame_canvas(trained):
+def _placed(aam, y, landmarks):
+    """The landmarks of ``y`` placed at the head pose of a frame with ``landmarks``."""
+    from synthesis.aam import _apply, _invert
+
+    return _apply(aam.shape(y).astype(np.float64), _invert(aam.align(landmarks)))
+
+
+def test_render_draws_over_a_real_training_frame_at_its_pose(trained, training):
+    frames, landmarks = training
+    (k,) = [i for i, f in enumerate(frames) if np.array_equal(f, trained.canvas_frame_)]
+    assert np.array_equal(trained.canvas_landmarks_, landmarks[k])
     zero = trained.render(np.zeros(trained.n_params, np.float32))
-    assert zero.shape == trained.mean_frame_.shape and zero.dtype == np.uint8
-    outside = ~trained.mesh_mask(trained.mean_shape_)
-    assert np.array_equal(zero[outside], trained.mean_frame_[outside])
+    assert zero.shape == trained.canvas_frame_.shape and zero.dtype == np.uint8
+    changed = (zero != trained.canvas_frame_).any(-1)
+    mesh = trained.mesh_mask(_placed(trained, np.zeros(trained.n_params), trained.canvas_landmarks_))
+    assert changed.any() and not (changed & ~mesh).any()  # only the mesh is drawn, nothing around it
     frames = list(trained.render_many(np.zeros((3, trained.n_params), np.float32)))
     assert all(np.array_equal(f, zero) for f in frames)
+
+
+def test_over_recorded_frames_the_face_follows_each_frames_head_pose(trained, unseen):
+    import cv2
+
+    frame, lm = unseen[0][5], unseen[1][5]
+    m = cv2.getRotationMatrix2D((128.0, 150.0), 3.0, 1.0)  # the head turned 3 degrees, moved 6 px right, 4 up
+    m[:, 2] += [6, -4]
+    moved = cv2.warpAffine(frame, m, (256, 256), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    moved_lm = lm @ m[:, :2].T + m[:, 2]
+    y = trained.encode(unseen[0][2], unseen[1][2])  # another frame's mouth
+    still, turned = trained.render(y, frame=frame, landmarks=lm), trained.render(y, frame=moved, landmarks=moved_lm)
+    expected = cv2.warpAffine(still, m, (256, 256), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    mesh = trained.mesh_mask(_placed(trained, y, moved_lm))
+    assert psnr(turned, expected, mesh) > 30
+    assert np.array_equal(turned[~mesh], moved[~mesh])  # the recorded frame itself everywhere else
+    # drawn over its own frame, a frame's encoding gives that frame back
+    own = trained.render(trained.encode(frame, lm), frame=frame, landmarks=lm)
+    assert psnr(own, frame) > 30
+
+
+def test_the_seam_fades_into_the_recorded_frame(trained, unseen):
+    import cv2
+
+    frame, lm = unseen[0][8], unseen[1][8]
+    y = trained.encode(unseen[0][0], unseen[1][0])
+    drawn = trained.render(y, frame=frame, landmarks=lm).astype(int)
+    placed = _placed(trained, y, lm)
+    opaque = trained.paint(trained.texture(y), trained._augment(placed)).astype(int)  # no fade
+    mesh = trained.mesh_mask(placed).astype(np.uint8)
+    edge = (mesh - cv2.erode(mesh, np.ones((3, 3), np.uint8))).astype(bool)
+    assert np.abs(drawn - frame)[edge].mean() < 0.2 * np.abs(opaque - frame)[edge].mean()
+    hull = np.zeros_like(mesh)
+    cv2.fillConvexPoly(hull, cv2.convexHull(placed.round().astype(np.int32)), 1)
+    hull = cv2.erode(hull, np.ones((5, 5), np.uint8)).astype(bool)
+    assert np.abs(drawn - opaque)[hull].max() <= 1  # the lower face itself is drawn in full
 
 
 def test_save_and_load_keep_the_model_and_its_hash(trained, tmp_path):
@@ -128,6 +179,11 @@ def test_bad_input_is_refused_with_the_shape_expected(trained, unseen):
         AAM().fit(frames[:5], lm)
     with pytest.raises(AAMError, match="shape_variance=1.5"):
         AAMConfig(shape_variance=1.5)
+    y = np.zeros(trained.n_params, np.float32)
+    with pytest.raises(AAMError, match="a frame and its landmarks together"):
+        trained.render(y, frame=unseen[0][0])
+    with pytest.raises(AAMError, match=r"2 frames need landmarks of shape \(2, 34, 2\), got \(1, 34, 2\)"):
+        next(trained.render_many(y[None], frames=unseen[0][:2], landmarks=unseen[1][:1]))
 
 
 def test_a_format_1_file_without_mesh_margin_still_loads_with_its_hash(tmp_path):
@@ -139,7 +195,7 @@ def test_a_format_1_file_without_mesh_margin_still_loads_with_its_hash(tmp_path)
     old = AAM(AAMConfig(max_frames=40, margin=0.0)).fit(frames, lm)
     state = old._state()
     meta = json.loads(bytes(state["meta"]).decode())
-    del meta["n_landmarks_"], meta["config"]["margin"], state["hull_"]
+    del meta["n_landmarks_"], meta["config"]["margin"], state["hull_"], state["canvas_frame_"], state["canvas_landmarks_"]
     meta["format"] = 1
     state["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), np.uint8)
     h = _content_hash(state)
@@ -148,4 +204,6 @@ def test_a_format_1_file_without_mesh_margin_still_loads_with_its_hash(tmp_path)
     loaded = AAM.load(tmp_path / "aam.npz")
     assert loaded.hash == h == aam_hash(tmp_path / "aam.npz")
     y = loaded.encode(frames[3], lm[3])
-    assert np.array_equal(loaded.render(y), old.render(y))
+    # with no canvas frame of its own it draws over the mean frame at the mean pose, as it always did
+    mean_pose = old.mean_shape_[: old.n_landmarks_]
+    assert np.array_equal(loaded.render(y), old.render(y, frame=old.mean_frame_, landmarks=mean_pose))

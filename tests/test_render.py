@@ -82,6 +82,40 @@ def test_the_render_command_writes_the_clip(tiny_features, tmp_path):
     assert probe_mp4(out).frames == len(c.visual(utt))
 
 
+def test_clips_over_a_recorded_sentence_differ_only_in_the_lower_face(tiny_features, tmp_path):
+    import cv2
+
+    from synthesis.aam import _apply, _invert
+
+    c = Corpus(tiny_features)
+    utt, other = c.ids("test")[0], c.ids("train")[0]
+    aam = AAM.load(c.aam_path)
+    gt = c.visual(utt)
+    mouth = c.visual(other)[np.minimum(np.arange(len(gt)), len(c.visual(other)) - 1)]  # another sentence's lower face
+    np.save(tmp_path / "other.npy", mouth)
+    clips = {}
+    for name, params in (("GT", c.path(utt, "visual.npy")), ("other", tmp_path / "other.npy")):
+        clips[name] = tmp_path / f"{name}.mp4"
+        assert main(["render", str(tiny_features), str(params), "--audio", str(c.path(utt, "audio.wav")),
+                     "--out", str(clips[name]), "--over", utt]) == 0
+    recorded, lms = read_video_frames(c.path(utt, "video.mp4")), c.landmarks(utt)
+    a, b = read_video_frames(clips["GT"]), read_video_frames(clips["other"])
+    differs = 0
+    for k in range(0, len(gt), 7):
+        meshes = np.zeros(aam.frame_size, bool)
+        for y in (gt[k], mouth[k]):  # both clips' lower faces, placed at the recorded frame's head pose
+            placed = _apply(aam.shape(y).astype(np.float64), _invert(aam.align(lms[k])))
+            meshes |= aam.mesh_mask(placed)
+        around = ~cv2.dilate(meshes.view(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+        assert psnr(a[k], recorded[k], around) > 35 and psnr(b[k], recorded[k], around) > 35  # the recording
+        assert psnr(a[k], recorded[k], meshes) > 28  # GT is the recorded face, through the AAM
+        differs += psnr(a[k], b[k], meshes) < psnr(a[k], recorded[k], meshes)
+    assert differs >= 3  # where the sentences' mouths differ, so do the clips
+    code = main(["render", str(tiny_features), str(c.path(utt, "visual.npy")), "--audio", str(c.path(utt, "audio.wav")),
+                 "--out", str(tmp_path / "x.mp4"), "--over", "no-such-utt"])
+    assert code == 2 and not (tmp_path / "x.mp4").exists()
+
+
 @pytest.mark.browser
 @pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} is absent (apt-get install chromium)")
 def test_a_rendered_clip_plays_to_its_end_in_chromium(gt_clip, tmp_path):
