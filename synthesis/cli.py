@@ -63,6 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("corpus", metavar="CORPUS")
     p.add_argument("--workers", type=int, default=None, metavar="W")
     p.add_argument("--force", action="store_true", help="rebuild the AAM and every feature file")
+    p.add_argument("--report", action="store_true",
+                   help="only print the AAM's dimensions and its reconstruction PSNR on the test frames")
 
     p = _cmd(sub, "render", "synthesis.render:cmd_render",
              "render AAM parameters (frames x dims, video rate) to an H.264 + AAC MP4 with the given audio")

@@ -174,6 +174,12 @@ def extract_features(root, *, workers: int | None = None, force: bool = False, p
 
 
 def cmd_features(args) -> int:
+    if args.report:
+        corpus = Corpus(args.corpus)
+        aam = AAM.load(corpus.aam_path)
+        print(f"{corpus.aam_path}: {aam.summary()}")
+        print(format_report(reconstruction_report(corpus, aam)))
+        return 0
     extract_features(args.corpus, workers=args.workers, force=args.force, progress=True)
     return 0
 

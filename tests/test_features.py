@@ -46,6 +46,17 @@ def test_the_aam_reconstructs_test_frames_within_30_db_and_1_px(tiny_features):
     assert r["psnr_db_mean"] >= 30 and r["rmse_px_max"] <= 1.0, r
 
 
+def test_the_report_prints_the_dimensions_and_psnr_and_writes_nothing(tiny_features, capsys):
+    before = sorted((p, p.stat().st_mtime_ns) for p in tiny_features.rglob("*"))
+    assert main(["features", str(tiny_features), "--report"]) == 0
+    out = capsys.readouterr().out
+    aam = AAM.load(Corpus(tiny_features).aam_path)
+    assert f"AAM: {aam.n_params} parameters" in out
+    psnr_db = float(out.split("PSNR inside the mesh ")[1].split(" dB")[0])
+    assert psnr_db >= 30
+    assert sorted((p, p.stat().st_mtime_ns) for p in tiny_features.rglob("*")) == before
+
+
 def test_a_second_run_redoes_only_what_is_missing(tiny_features, tmp_path):
     root = tmp_path / "c"
     shutil.copytree(tiny_features, root)
