@@ -153,10 +153,11 @@ def cmd_render(args) -> int:
 
 
 def contact_sheet(clips: dict[str, str | os.PathLike], out_png: str | os.PathLike, *, n: int = 8,
-                  title: str | None = None) -> None:
+                  title: str | None = None, box: tuple[int, int, int, int] | None = None) -> None:
     """A PNG of ``n`` evenly spaced frames of each clip, one row per clip, labelled with their times.
 
     ``clips`` maps a row label ("recorded", "rendered GT") to an MP4; the rows share frame indices.
+    ``box`` (x0, y0, x1, y1) px crops every frame (the face of a wide recording).
     """
     import matplotlib
 
@@ -173,7 +174,7 @@ def contact_sheet(clips: dict[str, str | os.PathLike], out_png: str | os.PathLik
     for r, (label, frames) in enumerate(rows.items()):
         for c, k in enumerate(picks):
             ax = axes[r, c]
-            ax.imshow(frames[k])
+            ax.imshow(frames[k] if box is None else frames[k][box[1] : box[3], box[0] : box[2]])
             ax.set_xticks([]), ax.set_yticks([])
             if r == 0:
                 ax.set_title(f"{k / fps:.2f} s", fontsize=8)
