@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .corpus import Corpus
-from .media import atomic_path
+from synthesis.corpus import Corpus
+from synthesis.media import atomic_path
 
 REAL_CONDITION = "GT"
 BUNDLE_FORMAT = 1
@@ -41,7 +41,7 @@ _AAM = None
 
 def _init_worker(aam_path: str) -> None:
     global _AAM
-    from .aam import AAM
+    from synthesis.features.aam import AAM
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _AAM = AAM.load(aam_path)
@@ -51,7 +51,7 @@ def _render_job(job: tuple[str, str, str, str]) -> str:
     """(params .npy, corpus root, utterance, out .mp4) -> out; runs in a worker holding the AAM.
 
     Every condition of a sentence is drawn over that sentence's recorded frames at their head poses."""
-    from .render import recorded_frames, render_clip
+    from synthesis.render import recorded_frames, render_clip
 
     params_path, root, utt, out_path = job
     corpus = Corpus(root)
@@ -66,7 +66,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
     """Predict, render and zip. Returns the manifest. Nothing is left at ``out`` if anything fails."""
     from tqdm import tqdm
 
-    from .models import load_models_for
+    from synthesis.models import load_models_for
 
     out = Path(out)
     if out.exists() and not force:
@@ -114,7 +114,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
 
 
 def cmd_bundle(args) -> int:
-    from .models import parse_named_models
+    from synthesis.models import parse_named_models
 
     manifest = make_bundle(Corpus(args.corpus), parse_named_models(args.model), Path(args.out),
                            sentences=args.sentences, seed=args.seed, workers=args.workers, force=args.force)

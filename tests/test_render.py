@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from synthesis.aam import AAM, psnr
+from synthesis.features.aam import AAM, psnr
 from synthesis.cli import main
 from synthesis.corpus import Corpus
 from synthesis.media import probe_mp4, read_video_frames, write_wav
@@ -85,7 +85,7 @@ def test_the_render_command_writes_the_clip(tiny_features, tmp_path):
 def test_clips_over_a_recorded_sentence_differ_only_in_the_lower_face(tiny_features, tmp_path):
     import cv2
 
-    from synthesis.aam import _apply, _invert
+    from synthesis.features.aam import _apply, _invert
 
     c = Corpus(tiny_features)
     utt, other = c.ids("test")[0], c.ids("train")[0]
