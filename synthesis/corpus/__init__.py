@@ -1,5 +1,6 @@
 """Corpora: the format on disk (:mod:`.format`, re-exported here), its checker (:mod:`.check`), its
-statistics (:mod:`.stats`) and the sources that write one: the demo talker (:mod:`.demo_talker`)."""
+statistics (:mod:`.stats`) and the sources that write one: the demo talker (:mod:`.demo_talker`) and the
+importer of recordings (:mod:`.importer`)."""
 from synthesis.corpus.format import (  # noqa: F401
     CONSONANTS,
     HTK_UNITS_PER_S,
@@ -10,6 +11,8 @@ from synthesis.corpus.format import (  # noqa: F401
     Corpus,
     CorpusError,
     Phone,
+    fps_to_json,
+    parse_fps,
     read_lab,
     speech_span,
     write_lab,
