@@ -119,21 +119,32 @@ def test_over_recorded_frames_the_face_follows_each_frames_head_pose(trained, un
     assert psnr(own, frame) > 30
 
 
-def test_the_seam_fades_into_the_recorded_frame(trained, unseen):
+def test_the_seam_fades_into_the_recorded_frame_and_follows_its_light(trained, unseen):
     import cv2
 
     frame, lm = unseen[0][8], unseen[1][8]
-    y = trained.encode(unseen[0][0], unseen[1][0])
-    drawn = trained.render(y, frame=frame, landmarks=lm).astype(int)
+    y = trained.encode(unseen[0][0], unseen[1][0])  # another frame's lower face
+    drawn = trained.render(y, frame=frame, landmarks=lm).astype(np.float32)
     placed = _placed(trained, y, lm)
-    opaque = trained.paint(trained.texture(y), trained._augment(placed)).astype(int)  # no fade
+    opaque = trained.paint(trained.texture(y), trained._augment(placed)).astype(np.float32)  # as the AAM draws it
     mesh = trained.mesh_mask(placed).astype(np.uint8)
     edge = (mesh - cv2.erode(mesh, np.ones((3, 3), np.uint8))).astype(bool)
     assert np.abs(drawn - frame)[edge].mean() < 0.2 * np.abs(opaque - frame)[edge].mean()
     hull = np.zeros_like(mesh)
     cv2.fillConvexPoly(hull, cv2.convexHull(placed.round().astype(np.int32)), 1)
     hull = cv2.erode(hull, np.ones((5, 5), np.uint8)).astype(bool)
-    assert np.abs(drawn - opaque)[hull].max() <= 1  # the lower face itself is drawn in full
+    # inside the lower face only a smooth colour offset is added: every detail of the AAM's drawing stays
+    offset = drawn - opaque
+    assert np.abs(offset - cv2.GaussianBlur(offset, (0, 0), 2.0))[hull].mean() < 1.0
+    # a recording lit 20 grey levels darker than the frames the AAM learnt gets a lower face 20 levels darker
+    own = trained.encode(frame, lm)
+    darker = (frame.astype(int) - 20).clip(0, 255).astype(np.uint8)
+    as_lit = trained.render(own, frame=frame, landmarks=lm).astype(np.float32)
+    dim = trained.render(own, frame=darker, landmarks=lm).astype(np.float32)
+    unclipped = hull & (frame > 20).all(-1)
+    assert abs(float((as_lit - dim)[unclipped].mean()) - 20) < 2
+    outside = ~trained.mesh_mask(_placed(trained, own, lm))
+    assert np.array_equal(dim[outside], darker[outside])
 
 
 def test_save_and_load_keep_the_model_and_its_hash(trained, tmp_path):

@@ -19,8 +19,9 @@ Three linear models, after Cootes, Edwards and Taylor (1998):
 (the similarity transform of its landmarks places the synthesised lower face), by default over the
 *canvas frame*, the one training frame whose aligned shape is nearest the mean shape. The mean of many
 frames is not a face one can draw on: on a real talker it is blurred by head motion and blinks. The
-seam is feathered: the rendered mesh is opaque inside the landmarks' hull and fades into the frame
-across the outer half of the mesh margin.
+seam is matched and feathered: the rendered mesh takes on the frame's light (a smooth colour offset
+learnt from the mesh margin) and fades into the frame across the margin, opaque inside the landmarks'
+hull.
 The model is saved as ``aam.npz``; :attr:`AAM.hash` (also :func:`aam_hash` of a file) identifies its
 content, and models record it so they never render with the wrong AAM.
 """
@@ -529,21 +530,37 @@ class AAM:
         if not feather:
             cv2.copyTo(warped, inside, region)
             return canvas
-        alpha = self._feather(inside, shape)[..., None]
-        region[:] = (warped * alpha + region * (1 - alpha) + 0.5).astype(np.uint8)
+        warped, alpha = self._match_seam(warped, region, inside, shape)
+        region[:] = (warped * alpha[..., None] + region * (1 - alpha[..., None]) + 0.5).astype(np.uint8)
         return canvas
 
-    def _feather(self, inside: np.ndarray, shape: np.ndarray) -> np.ndarray:
-        """Opacity (h, w) float32 of a mesh drawn into a frame: 0 outside, rising smoothly from the mesh's
-        edge to 1 at half the margin's width inside it, so the landmarks' hull itself is fully drawn."""
+    SEAM_CLIP = 30.0  # grey levels: a larger difference at the mesh edge is a shape mismatch, not light
+
+    def _match_seam(self, warped: np.ndarray, background: np.ndarray, inside: np.ndarray, shape: np.ndarray):
+        """The warped mesh matched to the frame it is drawn into: (colour-matched (h, w, 3) float32, opacity (h, w)).
+
+        Colour: the difference frame - mesh over the mesh's margin band (the surround of the lower face,
+        which the frame shows too) is spread smoothly over the whole mesh and added to it: a membrane
+        correction in the manner of Poisson image editing, so a recording whose light or skin tone differs
+        from the predicted texture's (GRID's sessions differ) shows no edge; the mesh keeps all its own
+        detail. Opacity: 0 outside, rising smoothly across the margin band to 1 at the landmarks' hull, so
+        the lower face itself is fully drawn and its surround (cheek, neck, background, which depend on
+        the head's turn) comes mostly from the frame.
+        """
         import cv2
 
         lm = shape[: self.n_landmarks_]
-        radius = float(np.sqrt(((lm - lm.mean(0)) ** 2).sum(1).mean()))
-        width = max(0.5 * self.config.margin * radius, 1.0)  # px
+        radius = float(np.sqrt(((lm - lm.mean(0)) ** 2).sum(1).mean()))  # px
+        margin = max(self.config.margin * radius, 2.0)  # px: the band between the landmarks' hull and the mesh edge
         dist = cv2.distanceTransform(np.pad(inside, 1), cv2.DIST_L2, 3)[1:-1, 1:-1]  # px to the nearest outside pixel
-        t = np.clip((dist - 0.5) / width, 0, 1)
-        return t * t * (3 - 2 * t)  # smoothstep: no visible kink where the fade begins or ends
+        band = ((dist > 0) & (dist <= margin)).astype(np.float32)
+        diff = np.clip(background.astype(np.float32) - warped, -self.SEAM_CLIP, self.SEAM_CLIP) * band[..., None]
+        sigma = 0.35 * radius
+        num = cv2.GaussianBlur(diff, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
+        den = cv2.GaussianBlur(band, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
+        matched = warped + num / np.maximum(den, 1e-6)[..., None]
+        t = np.clip((dist - 0.5) / margin, 0, 1)
+        return matched, t * t * (3 - 2 * t)  # smoothstep: no visible kink where the fade begins or ends
 
     def _triangle_ids(self, shape: np.ndarray):
         """1 + the index of the triangle covering each pixel centre of ``shape``'s bounding box (0: outside)."""
