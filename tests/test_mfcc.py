@@ -88,3 +88,26 @@ def test_settings_round_trip_and_bad_values_are_refused():
         FrontEnd.from_dict({"rate": 16000, "bogus": 1})
     with pytest.raises(FrontEndError, match="mono or stereo, got 6 channels"):
         mfcc(np.zeros((1000, 6), np.float32), 16000)
+
+
+def test_threads_do_not_change_the_features():
+    # Longer than one resampling piece (65,536 samples), so the signal is cut and the FFT batches split.
+    from scipy.signal import resample_poly
+
+    from synthesis.features.mfcc import resample
+
+    x = speech_like(4.0, 44100, seed=3)
+    assert np.array_equal(resample(x, 44100, 16000, workers=3), resample_poly(x, 160, 441))
+    assert np.array_equal(mfcc(x, 44100, workers=1), mfcc(x, 44100, workers=3))
+    with pytest.raises(FrontEndError, match="workers=0 must be at least 1"):
+        mfcc(x, 44100, workers=0)
+
+
+def test_a_forked_child_computes_features_with_threads_of_its_own():
+    import multiprocessing as mp
+
+    x = speech_like(4.0, 44100, seed=3)
+    want = mfcc(x, 44100, workers=2)  # the parent's thread pool exists now
+    with mp.get_context("fork").Pool(1) as pool:
+        got = pool.apply_async(mfcc, (x, 44100), {"workers": 2}).get(timeout=60)  # hangs without the fix
+    assert np.array_equal(got, want)
