@@ -117,7 +117,7 @@ def render_clip(aam: AAM, params: np.ndarray, audio: np.ndarray | None, rate: in
         if abs(expected - len(params)) > 1:
             raise RenderError(f"{name}: {len(params)} frames, but the audio ({len(audio) / rate:.3f} s at {fps} fps) "
                               f"needs {expected}")
-    if frames is not None and len(frames) < len(params) - 1:
+    if frames is not None and 1 < len(frames) < len(params) - 1:  # one frame: held, for a still head
         raise RenderError(f"{name}: {len(params)} frames, but only {len(frames)} recorded frames to draw them over")
     return write_mp4(out_path, _prefetch(aam.render_many(params, frames=frames, landmarks=landmarks)), fps=fps,
                      audio=audio, rate=rate)
