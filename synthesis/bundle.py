@@ -2,7 +2,8 @@
 
 The bundle format is the contract with the site (``evaluation``), see DESIGN.md: ``manifest.json`` and
 the MP4 clips it names, nothing else. All conditions, GT included, go through the same AAM renderer and
-encoder, as in the paper, so that only the motion differs between them.
+encoder, as in the paper, over the same recorded frames of the sentence (its head pose, eyes and
+blinks), so that only the lower face's motion differs between them.
 
 ``--catch N`` adds N catch trials (format 2): GT clips no one would take for a recording (the sound
 shifted half a second against the face, by padding and trimming samples so that both streams still
@@ -190,19 +191,24 @@ def _init_worker(aam_path: str) -> None:
     _AAM = AAM.load(aam_path)
 
 
-def _render_job(job: tuple[str, str, str, int]) -> str:
-    """(params .npy or video .mp4, audio .wav, out .mp4, fps) -> out; runs in a worker holding the AAM.
+def _render_job(job: tuple[str, str, str, int, str, str, bool]) -> str:
+    """(params .npy or video .mp4, audio .wav, out .mp4, fps, corpus root, utterance, first frame only) -> out;
+    runs in a worker holding the AAM.
 
-    Parameters are rendered by the AAM; a video (a recording, for a catch clip) is re-encoded as is, so
+    Parameters are rendered by the AAM over the utterance's recorded frames at their head poses (over its
+    first frame only for a frozen face); a video (a recording, for a catch clip) is re-encoded as is, so
     that every clip has the same encoder settings.
     """
     from synthesis.media import read_audio, read_video_frames, write_mp4
-    from synthesis.render import render_clip
+    from synthesis.render import recorded_frames, render_clip
 
-    source, audio_path, out_path, fps = job
+    source, audio_path, out_path, fps, root, utt, first_only = job
     audio, rate = read_audio(audio_path)
     if source.endswith(".npy"):
-        render_clip(_AAM, np.load(source), audio, rate, out_path, fps=fps)
+        frames, landmarks = recorded_frames(Corpus(root), utt)
+        if first_only:
+            frames, landmarks = frames[:1], landmarks[:1]
+        render_clip(_AAM, np.load(source), audio, rate, out_path, fps=fps, frames=frames, landmarks=landmarks)
     else:
         write_mp4(out_path, read_video_frames(source), fps=fps, audio=audio, rate=rate)
     return out_path
@@ -244,7 +250,8 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
         (tmp / "clips").mkdir()
         jobs, report = [], []
 
-        def add(source, audio, rate, audio_path, clip, sentence, condition, opening, truth, checked=True):
+        def add(source, audio, rate, audio_path, clip, sentence, condition, opening, truth, checked=True, *,
+                over: str, first_only: bool = False):
             """Queue a clip's render and estimate its sync: the sound's lag behind the ground truth's mouth
             (``truth``, the recording's own sync; the sound may be a catch clip's shifted one) less the
             clip's mouth's lag behind the ground truth's, which the motions' correlation measures
@@ -252,7 +259,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
             if isinstance(source, np.ndarray):
                 np.save(tmp / f"{Path(clip).stem}.npy", np.asarray(source, dtype=np.float32))
                 source = tmp / f"{Path(clip).stem}.npy"
-            jobs.append((str(source), str(audio_path), str(tmp / clip), corpus.fps))
+            jobs.append((str(source), str(audio_path), str(tmp / clip), corpus.fps, str(corpus.root), over, first_only))
             sound, _ = estimate_lag(audio, rate, truth, corpus.fps)
             motion, r = motion_lag(opening, truth, corpus.fps)
             lag = sound - motion if r >= MIN_MOTION_CORRELATION else float("nan")  # nan: "unknown", not refused
@@ -268,7 +275,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
             truth = inner_lip_opening(aam, params[REAL_CONDITION], names)
             for name, p in params.items():
                 add(p, audio, rate, corpus.path(utt, "audio.wav"), f"clips/{ids[utt]}-{name}.mp4", ids[utt], name,
-                    inner_lip_opening(aam, p, names), truth)
+                    inner_lip_opening(aam, p, names), truth, over=utt)
         catch_trials = []
         for i, kind in enumerate(catch_kinds(corpus, catch)):
             utt, key = utts[i % len(utts)], f"catch-{i + 1:02d}"
@@ -285,7 +292,8 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
                 opening = inner_lip_opening(aam, source, names)
             else:  # the raw recording
                 source, opening = corpus.path(utt, "video.mp4"), landmark_opening(corpus.landmarks(utt), names)
-            add(source, audio, rate, audio_path, clip, key, f"catch ({kind})", opening, truth, checked=False)
+            add(source, audio, rate, audio_path, clip, key, f"catch ({kind})", opening, truth, checked=False,
+                over=utt, first_only=kind == "frozen")
             catch_trials.append({"id": key, "clip": clip, "answer": "Real" if kind == "recording" else "Synthesised"})
 
         flagged = [r for r in report if r["checked"] == "yes" and r["verdict"] in ("sound early", "sound late")]

@@ -89,6 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("corpus", metavar="CORPUS")
     p.add_argument("--workers", type=int, default=None, metavar="W")
     p.add_argument("--force", action="store_true", help="rebuild the AAM and every feature file")
+    p.add_argument("--report", action="store_true",
+                   help="only print the AAM's dimensions and its reconstruction PSNR on the test frames")
 
     p = _cmd(sub, "render", "synthesis.render:cmd_render",
              "render AAM parameters (frames x dims, video rate) to an H.264 + AAC MP4 with the given audio")
@@ -96,6 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("params", metavar="PARAMS.npy")
     p.add_argument("--audio", required=True, metavar="AUDIO.wav")
     p.add_argument("--out", required=True, metavar="CLIP.mp4")
+    p.add_argument("--over", metavar="UTT", default=None,
+                   help="draw over this utterance's recorded frames, each at its head pose (default: the AAM's "
+                        "canvas frame, one real training frame)")
 
     # ---- models --------------------------------------------------------------------------------------
     train = sub.add_parser("train", help="train a model on a corpus with features")
