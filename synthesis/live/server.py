@@ -17,7 +17,6 @@ import json
 import os
 import secrets
 import tempfile
-import time
 from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 from importlib import resources
