@@ -168,6 +168,7 @@ def test_the_page_draws_the_face_as_the_aam_renders_it_and_animates_a_file_in_ti
 
     corpus = Corpus(tiny_features)
     aam = AAM.load(corpus.aam_path)
+    d = aam.drawing_model()
     visual = corpus.visual(corpus.ids("test")[0])
     wav = tmp_path / "SPEECH.wav"
     speech_wav(corpus, wav)
@@ -182,7 +183,9 @@ def test_the_page_draws_the_face_as_the_aam_renders_it_and_animates_a_file_in_ti
             url = page.evaluate("document.getElementById('live-face').toDataURL('image/png')")
             png = np.frombuffer(base64.b64decode(url.split(",", 1)[1]), np.uint8)
             drawn = cv2.cvtColor(cv2.imdecode(png, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
-            scores.append(psnr(drawn, aam.render(visual[k]), aam.mesh_mask(aam.shape(visual[k]))))
+            mesh = d["mesh_mean"] + np.tensordot(visual[k], d["mesh_basis"], axes=1)  # at the canvas frame's pose
+            opaque = aam.paint(aam.texture(visual[k]), mesh, d["background"])  # render, less its seam blending
+            scores.append(psnr(drawn, opaque, aam.mesh_mask(mesh[: aam.n_landmarks_])))
         # file mode: choose the file, play it, and the face shows the frame of the sound being heard
         page.set_input_files("#file-input", str(wav))
         page.wait_for_selector("#file-downloads:not([hidden])", timeout=120000)
@@ -198,7 +201,7 @@ def test_the_page_draws_the_face_as_the_aam_renders_it_and_animates_a_file_in_ti
             page.wait_for_timeout(150)
         shot(page, "file-desktop", tmp_path)
         browser.close()
-    print(f"WebGL face vs AAM.render: PSNR {', '.join(f'{s:.1f}' for s in scores)} dB; file-mode lag (frames): {lags}")
+    print(f"WebGL face vs the AAM's opaque drawing: PSNR {', '.join(f'{s:.1f}' for s in scores)} dB; file-mode lag (frames): {lags}")
     assert min(scores) > 30  # inside the mesh, the same face: 8-bit basis and float interpolation aside
     assert frames == frame_count(len(read_audio(wav)[0]) / read_audio(wav)[1], 30)
     # never ahead of the sound, following it (behind by the time since the last paint: software WebGL on a

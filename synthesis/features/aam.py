@@ -411,17 +411,24 @@ class AAM:
     def drawing_model(self) -> dict[str, np.ndarray]:
         """The linear maps :meth:`render` applies, for a renderer elsewhere (the live page's WebGL).
 
-        Returns ``mesh_mean`` (vertices, 2) px and ``mesh_basis`` (n_params, vertices, 2): the mesh of ``y``
-        is ``mesh_mean + y @ mesh_basis``; ``triangles`` (T, 3); ``box`` (x0, y0, x1, y1): the reference
-        box whose image of ``y`` is ``box_mean + y @ box_basis``, (bh, bw, 3) and (n_params, bh, bw, 3)
-        RGB float32 (the mean frame outside the mesh); ``mean_frame`` (h, w, 3) uint8, drawn under it.
+        Returns ``mesh_ref`` (vertices, 2) px, the mesh at the mean pose in the reference box's canvas
+        coordinates (the texture coordinates); ``mesh_mean`` (vertices, 2) px and ``mesh_basis``
+        (n_params, vertices, 2): the mesh of ``y`` at the canvas frame's head pose (as :meth:`render` places it) is ``mesh_mean + y @ mesh_basis``;
+        ``triangles`` (T, 3); ``box`` (x0, y0, x1, y1): the reference box whose image of ``y`` is
+        ``box_mean + y @ box_basis``, (bh, bw, 3) and (n_params, bh, bw, 3) RGB float32 (the mean frame
+        outside the mesh); ``background`` (h, w, 3) uint8, the canvas frame, drawn under it. What this
+        leaves out of :meth:`render` is its seam matching and feathering at the mesh's margin.
         """
         x0, y0, x1, y1 = self._ref_box
-        return {"mesh_mean": self.mean_shape_, "mesh_basis": self._y_to_shape.reshape(self.n_params, -1, 2),
+        scale, rot, t = _invert(self.align(self.canvas_landmarks_))  # reference -> canvas frame
+        basis = self._y_to_shape.reshape(self.n_params, -1, 2)
+        return {"mesh_ref": self.mean_shape_,  # the same vertices at the mean pose: where the box images lie
+                "mesh_mean": _apply(self.mean_shape_.astype(np.float64), (scale, rot, t)).astype(np.float32),
+                "mesh_basis": (scale * basis.astype(np.float64) @ rot.T).astype(np.float32),
                 "triangles": self.triangles_, "box": np.array(self._ref_box),
                 "box_mean": self._box_mean.reshape(y1 - y0, x1 - x0, 3),
                 "box_basis": self._y_to_box.reshape(self.n_params, y1 - y0, x1 - x0, 3),
-                "mean_frame": self.mean_frame_}
+                "background": self.canvas_frame_}
 
     def _mesh_shape(self, y: np.ndarray) -> np.ndarray:
         """The mesh vertices of ``y`` (landmarks, then the margin points): (..., points + hull, 2) px."""
@@ -491,9 +498,10 @@ class AAM:
                     background = self._check_frame(frames[j], self.frame_size)
                 yield self._warp(tex_img, _apply(shp.astype(np.float64), poses[j]), background, feather=True)
 
-    def paint(self, texture: np.ndarray, shape: np.ndarray) -> np.ndarray:
-        """Warp a shape-free texture (n_pix * 3,) onto a mesh ``shape`` (points + hull, 2; canvas px) over the mean frame."""
-        return self._warp(self._texture_images(np.asarray(texture, np.float32)[None])[0], np.asarray(shape))
+    def paint(self, texture: np.ndarray, shape: np.ndarray, background: np.ndarray | None = None) -> np.ndarray:
+        """Warp a shape-free texture (n_pix * 3,) onto a mesh ``shape`` (points + hull, 2; canvas px), opaque,
+        over ``background`` (h, w, 3) uint8 (default the mean frame)."""
+        return self._warp(self._texture_images(np.asarray(texture, np.float32)[None])[0], np.asarray(shape), background)
 
     def _texture_images(self, textures: np.ndarray) -> np.ndarray:
         """(k, n_pix * 3) textures -> (k, box h, box w, 3) uint8 images of the reference box.

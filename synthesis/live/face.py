@@ -1,7 +1,7 @@
 """The AAM as the page draws it: one description (JSON) and one blob of images (bytes), sent once.
 
 The page's WebGL draws ``mesh_mean + y @ mesh_basis`` as a triangle mesh textured with ``box_mean + y @
-box_basis`` over the mean frame: :meth:`synthesis.features.aam.AAM.render` on the GPU of the viewer, so the server
+box_basis`` over the canvas frame, at its head pose: :meth:`synthesis.features.aam.AAM.render` on the GPU of the viewer, so the server
 sends 47 numbers a frame instead of an image. The texture basis is quantised to 8 bits per value with one
 scale per parameter (``value = (byte - 128) * scale``): 0.25 grey levels RMS from the float basis on the
 demo talker's frames (1.3 at most), a quarter the bytes of float32, and any WebGL 2 samples it linearly.
@@ -34,7 +34,7 @@ def face_payload(aam, *, landmark_names: list[str] | None, fps: float, rate: int
     quantised = np.clip(np.round(basis / scale[:, None, None, None]) + 128, 0, 255).astype(np.uint8)
     box_mean = np.clip(np.round(d["box_mean"]), 0, 255).astype(np.uint8)
     parts, layout, offset = [], {}, 0
-    for name, a in (("mean_frame", d["mean_frame"]), ("box_mean", box_mean), ("box_basis", quantised)):
+    for name, a in (("background", d["background"]), ("box_mean", box_mean), ("box_basis", quantised)):
         a = np.ascontiguousarray(a, np.uint8)
         layout[name] = {"offset": offset, "shape": list(a.shape)}
         parts.append(a.tobytes())
@@ -45,6 +45,7 @@ def face_payload(aam, *, landmark_names: list[str] | None, fps: float, rate: int
         "format": 1, "model": model, "aam_hash": aam.hash, "fps": fps, "rate": rate,
         "lookahead_ms": round(lookahead_ms, 1), "n_params": aam.n_params, "canvas": [w, h],
         "box": [x0, y0, x1 - x0, y1 - y0], "basis_scale": scale.astype(np.float64).tolist(),
+        "mesh_ref": np.round(d["mesh_ref"].astype(np.float64), 4).tolist(),
         "mesh_mean": np.round(d["mesh_mean"].astype(np.float64), 4).tolist(),
         "mesh_basis": d["mesh_basis"].reshape(aam.n_params, -1).astype(np.float64).tolist(),
         "triangles": d["triangles"].astype(int).tolist(), "n_landmarks": int(aam.n_landmarks_),

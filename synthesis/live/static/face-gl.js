@@ -1,5 +1,5 @@
 // The AAM drawn with WebGL 2: the mesh of y (mesh_mean + y . mesh_basis) textured with the image of y
-// (box_mean + y . box_basis, summed per pixel in the fragment shader) over the mean frame, as
+// (box_mean + y . box_basis, summed per pixel in the fragment shader) over the canvas frame, as
 // synthesis.features.aam.AAM.render draws it in Python. The server sends y; the face is drawn here.
 
 const MESH_VS = `#version 300 es
@@ -74,11 +74,11 @@ export class FaceGL {
     this.shape = new Float32Array(this.vertices * 2);
     gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
 
-    // background: the mean frame
+    // background: the canvas frame (a real training frame; the mesh comes at its head pose)
     this.bg = program(gl, BG_VS, BG_FS);
     this.bgTex = gl.createTexture();
     gl.bindTexture(gl.TEXTURE_2D, this.bgTex);
-    const mf = face.blob.mean_frame;
+    const mf = face.blob.background;
     gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGB8, mf.shape[1], mf.shape[0], 0, gl.RGB, gl.UNSIGNED_BYTE,
                   new Uint8Array(blob, mf.offset, mf.shape[0] * mf.shape[1] * 3));
     this._filtering(gl.TEXTURE_2D);
@@ -100,7 +100,7 @@ export class FaceGL {
     this._filtering(gl.TEXTURE_2D_ARRAY);
     this.refBuf = gl.createBuffer();
     gl.bindBuffer(gl.ARRAY_BUFFER, this.refBuf);
-    gl.bufferData(gl.ARRAY_BUFFER, this.meshMean, gl.STATIC_DRAW);
+    gl.bufferData(gl.ARRAY_BUFFER, Float32Array.from(face.mesh_ref.flat()), gl.STATIC_DRAW);  // texture coordinates
     this.posBuf = gl.createBuffer();
     this.indexBuf = gl.createBuffer();
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, this.indexBuf);
