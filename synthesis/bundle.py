@@ -9,10 +9,12 @@ blinks), so that only the lower face's motion differs between them.
 shifted half a second against the face, by padding and trimming samples so that both streams still
 start and end together; or the face frozen while the sound plays), answer "Synthesised", and for a
 recorded (imported) corpus also the raw recording, answer "Real". Every clip's audio-visual lag is
-estimated (the sound against the ground truth's mouth, :func:`estimate_lag`, less the clip's mouth's lag
-behind the ground truth's, :func:`motion_lag`) and written to ``SET.sync.csv`` beside
-the zip; an ordinary clip beyond the ITU-R BT.1359 detectability thresholds refuses the bundle unless
-``allow_offsets``.
+estimated and written to ``SET.sync.csv`` beside the zip: the sound's lag behind the clip's mouth is the
+sound's deliberate shift (a catch clip's) less the clip's mouth's lag behind the recording's
+(:func:`motion_lag`), the recording itself being in sync; an ordinary clip beyond the ITU-R BT.1359
+detectability thresholds refuses the bundle unless ``allow_offsets``. The sound's envelope against the
+recording's mouth (:func:`estimate_lag`) is reported beside it, not judged: on a real face it misreads
+one recorded clip in four (docs/study.md).
 """
 from __future__ import annotations
 
@@ -251,18 +253,18 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
         jobs, report = [], []
 
         def add(source, audio, rate, audio_path, clip, sentence, condition, opening, truth, checked=True, *,
-                over: str, first_only: bool = False):
-            """Queue a clip's render and estimate its sync: the sound's lag behind the ground truth's mouth
-            (``truth``, the recording's own sync; the sound may be a catch clip's shifted one) less the
-            clip's mouth's lag behind the ground truth's, which the motions' correlation measures
-            precisely even for a synthetic mouth that moves too little for the sound to time it."""
+                over: str, first_only: bool = False, sound_shift_ms: float = 0.0):
+            """Queue a clip's render and estimate its sync: the sound's deliberate shift less the clip's
+            mouth's lag behind the recording's (``truth``), which the motions' correlation measures
+            precisely even for a synthetic mouth that moves too little for the sound to time it. The
+            sound's envelope against the recording's mouth is reported, not judged."""
             if isinstance(source, np.ndarray):
                 np.save(tmp / f"{Path(clip).stem}.npy", np.asarray(source, dtype=np.float32))
                 source = tmp / f"{Path(clip).stem}.npy"
             jobs.append((str(source), str(audio_path), str(tmp / clip), corpus.fps, str(corpus.root), over, first_only))
             sound, _ = estimate_lag(audio, rate, truth, corpus.fps)
             motion, r = motion_lag(opening, truth, corpus.fps)
-            lag = sound - motion if r >= MIN_MOTION_CORRELATION else float("nan")  # nan: "unknown", not refused
+            lag = sound_shift_ms - motion if r >= MIN_MOTION_CORRELATION else float("nan")  # nan: "unknown"
             report.append({"clip": clip, "sentence": sentence, "condition": condition, "lag_ms": lag,
                            "sound_vs_gt_ms": sound, "motion_vs_gt_ms": motion, "correlation": r,
                            "verdict": sync_verdict(lag), "checked": "yes" if checked else "exempt (catch)"})
@@ -293,7 +295,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
             else:  # the raw recording
                 source, opening = corpus.path(utt, "video.mp4"), landmark_opening(corpus.landmarks(utt), names)
             add(source, audio, rate, audio_path, clip, key, f"catch ({kind})", opening, truth, checked=False,
-                over=utt, first_only=kind == "frozen")
+                over=utt, first_only=kind == "frozen", sound_shift_ms=1000 * CATCH_SHIFT_S if kind == "shifted" else 0)
             catch_trials.append({"id": key, "clip": clip, "answer": "Real" if kind == "recording" else "Synthesised"})
 
         flagged = [r for r in report if r["checked"] == "yes" and r["verdict"] in ("sound early", "sound late")]
@@ -354,7 +356,14 @@ def cmd_bundle(args) -> int:
                            allow_offsets=args.allow_offsets)
     n = len(manifest["sentences"])
     catch = len(manifest.get("catch_trials", []))
-    untimed = [r["clip"] for r in csv.DictReader(open(sync_report_path(out))) if r["checked"] == "yes" and not r["lag_ms"]]
+    rows = list(csv.DictReader(open(sync_report_path(out))))
+    untimed = [r["clip"] for r in rows if r["checked"] == "yes" and not r["lag_ms"]]
+    envelope = [r["sentence"] for r in rows if r["condition"] == REAL_CONDITION and r["sound_vs_gt_ms"]
+                and sync_verdict(float(r["sound_vs_gt_ms"])) != "ok"]
+    if envelope:
+        print(f"note: the sound's envelope against the recorded mouth reads {len(envelope)} of {n} recordings beyond "
+              f"the thresholds ({', '.join(envelope[:5])}): reported in sound_vs_gt_ms, not judged; on a real face "
+              f"it misreads about one in four (docs/study.md)", file=sys.stderr)
     if untimed:
         print(f"warning: {len(untimed)} clip(s) not timed, their mouth following the ground truth's with a "
               f"correlation under {MIN_MOTION_CORRELATION}: {', '.join(untimed[:5])}", file=sys.stderr)

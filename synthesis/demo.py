@@ -156,12 +156,9 @@ def cmd_demo(args) -> int:
     if _newer(bundle, swdnn, hmmi, aam):
         _skip("bundle", str(bundle), log)
     else:
-        # --allow-offsets: the sync estimate's sound-against-mouth half misreads a few of the demo talker's
-        # own ground-truth clips (-66 ms on one sentence, measured), and the demo must reach a serving
-        # study; the sync report is still written beside the bundle for the experimenter to read
         finishing.append(_start("bundle", [py, "-m", "synthesis", "bundle", str(corpus), "--model", f"SW-DNN={swdnn}",
                                            "--model", f"HMMI={hmmi}", "--sentences", "20", "--out", str(bundle),
-                                           "--force", "--allow-offsets"]))
+                                           "--force"]))
     _wait(*finishing, log=log)
     _wait(database, log=log)
 

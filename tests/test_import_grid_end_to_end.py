@@ -93,7 +93,7 @@ def test_features_a_tiny_model_and_a_bundle_work_on_the_import(grid_corpus, tmp_
     model.save(tmp_path / "swdnn.pt")
     # a 2-epoch network's mouth hardly moves, so its sync cannot be estimated: the parts are what is tested
     manifest = make_bundle(corpus, [("SW-DNN", str(tmp_path / "swdnn.pt"))], tmp_path / "grid.zip",
-                           sentences=1, workers=1, allow_offsets=True)
+                           sentences=1, workers=1)
     assert manifest["conditions"] == ["GT", "SW-DNN"] and len(manifest["sentences"]) == 1
     with zipfile.ZipFile(tmp_path / "grid.zip") as z:
         assert sorted(n for n in z.namelist() if n.endswith(".mp4")) == sorted(manifest["sentences"][0]["clips"].values())
