@@ -20,19 +20,18 @@ from __future__ import annotations
 
 import csv
 import json
-import multiprocessing
 import os
 import random
 import sys
 import tempfile
 import zipfile
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from synthesis.corpus import Corpus
 from synthesis.media import atomic_path
+from synthesis.workers import worker_results
 
 REAL_CONDITION = "GT"
 BUNDLE_FORMAT = 1  # 2 when the bundle has catch trials
@@ -307,11 +306,9 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
                 f"{SOUND_EARLY_MS:.0f} ms early or {SOUND_LATE_MS:.0f} ms late): {listed}; the estimates are in "
                 f"{sync_path}; --allow-offsets writes the bundle anyway")
 
-        workers = workers or min(len(jobs), os.cpu_count() or 1)
-        # spawn, not fork: the parent has run torch and OpenCV threads, and a forked child can deadlock
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                 initializer=_init_worker, initargs=(str(corpus.aam_path),)) as pool:
-            for _ in tqdm(pool.map(_render_job, jobs), total=len(jobs), desc="render", unit="clip"):
+        with worker_results(_render_job, jobs, workers=workers or os.cpu_count() or 1, initializer=_init_worker,
+                            initargs=(str(corpus.aam_path),)) as rendered:
+            for _ in tqdm(rendered, total=len(jobs), desc="render", unit="clip"):
                 pass
         manifest = {
             "format": 2 if catch_trials else BUNDLE_FORMAT,

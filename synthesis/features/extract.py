@@ -25,6 +25,7 @@ from synthesis.features.aam import AAM, AAMConfig
 from synthesis.features.mfcc import FrontEnd, mfcc
 from synthesis.corpus import Corpus
 from synthesis.media import atomic_path, frame_count, read_video_frames
+from synthesis.workers import worker_results
 
 MANIFEST = "features.json"
 
@@ -120,8 +121,6 @@ def _one(utt: str) -> str:
 def extract_features(root, *, workers: int | None = None, force: bool = False, progress: bool = True,
                      check: bool = True, config: AAMConfig = AAMConfig()) -> AAM:
     """Make (or finish) the features of a corpus; returns its AAM. See the module docstring."""
-    from concurrent.futures import ProcessPoolExecutor
-
     from tqdm import tqdm
 
     root = Path(root)
@@ -153,19 +152,10 @@ def extract_features(root, *, workers: int | None = None, force: bool = False, p
     bar = tqdm(total=len(utts), initial=len(utts) - len(todo), unit="utt", desc="features", disable=not progress,
                file=sys.stderr)
     try:
-        if workers == 1 or len(todo) <= 1:
-            _WORKER.update(corpus=corpus, aam=aam, frontend=frontend)
-            for u in todo:
-                _one(u)
+        with worker_results(_one, todo, workers=workers, initializer=_init_worker,
+                            initargs=(str(root), str(corpus.aam_path), frontend.to_dict())) as results:
+            for _ in results:
                 bar.update(1)
-        else:
-            import multiprocessing as mp
-
-            # spawn, not fork: a forked child inherits OpenCV's and BLAS's thread pools locked
-            with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
-                                     initargs=(str(root), str(corpus.aam_path), frontend.to_dict())) as pool:
-                for _ in pool.map(_one, todo):
-                    bar.update(1)
     finally:
         bar.close()
     print(f"{root}: mfcc.npy and visual.npy for {len(utts)} utterances ({len(utts) - len(todo)} were done)",

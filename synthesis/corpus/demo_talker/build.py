@@ -29,6 +29,7 @@ import numpy as np
 from synthesis.corpus.demo_talker import face, phonetics
 from synthesis.corpus import SPLITS, Phone, write_lab
 from synthesis.media import atomic_path, frame_count, write_mp4, write_wav
+from synthesis.workers import stop_on_sigterm, worker_results
 
 FPS = 30
 AUDIO_RATE = 44100  # VocalTractLab's rate, kept as it is
@@ -280,25 +281,14 @@ def build_corpus(out, sentences: list[Sentence], *, seed: int = 0, workers: int 
     bar = tqdm(total=len(sentences), initial=done_before, unit="utt", desc=f"building {out.name}",
                disable=not progress, smoothing=0.1)
     jobs = [(s, seed, str(out)) for s in todo]
-    if workers == 1:
-        _init_worker()
-        results = map(_build_one, jobs)
-        pool = None
-    else:
-        import multiprocessing as mp
-
-        pool = mp.get_context("spawn").Pool(workers, initializer=_init_worker)
-        results = pool.imap_unordered(_build_one, jobs)
     try:
-        for _, d, c in results:
-            audio_s += d
-            cpu_s += c
-            bar.update(1)
+        with worker_results(_build_one, jobs, workers=workers, initializer=_init_worker) as results:
+            for _, d, c in results:
+                audio_s += d
+                cpu_s += c
+                bar.update(1)
     finally:
         bar.close()
-        if pool is not None:
-            pool.terminate() if sys.exc_info()[0] else pool.close()
-            pool.join()
     wall = time.time() - t0
 
     meta = {
@@ -318,14 +308,8 @@ def build_corpus(out, sentences: list[Sentence], *, seed: int = 0, workers: int 
     return meta
 
 
-def _stop(signum, frame):
-    raise KeyboardInterrupt  # so that `kill` stops the workers too, and a rerun resumes
-
-
 def cmd_build(args) -> int:
-    import signal
-
-    signal.signal(signal.SIGTERM, _stop)
+    stop_on_sigterm()
     if args.text_file:
         path = Path(args.text_file)
         if not path.is_file():

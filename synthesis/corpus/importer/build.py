@@ -35,6 +35,7 @@ from synthesis.corpus.importer.recordings import (
     find_recordings,
 )
 from synthesis.media import atomic_path, write_mp4, write_wav
+from synthesis.workers import stop_on_sigterm, worker_results
 
 IMPORT_VERSION = 2  # bump when the output of an import changes for the same input and options
 UTT_FILES = ("audio.wav", "video.mp4", "landmarks.npy", "phones.lab", "words.lab", "text.txt")
@@ -237,28 +238,19 @@ def import_corpus(src, out, *, workers: int | None = None, shard: tuple[int, int
                disable=not progress, smoothing=0.1, file=sys.stderr)
     jobs = [(r, str(out)) for r in todo]
     t0 = time.time()
-    if workers == 1:
-        _init_worker(lex, keep_word_times)
-        results, pool = map(_import_job, jobs), None
-    else:
-        import multiprocessing as mp
-
-        pool = mp.get_context("spawn").Pool(workers, initializer=_init_worker, initargs=(lex, keep_word_times))
-        results = pool.imap_unordered(_import_job, jobs)
     imported = 0
     try:
-        for stem, result, problem in results:
-            if problem:
-                refused.append((None, problem))
-                tqdm.write(problem, file=sys.stderr)
-            else:
-                imported += 1
-            bar.update(1)
+        with worker_results(_import_job, jobs, workers=workers, initializer=_init_worker,
+                            initargs=(lex, keep_word_times)) as results:
+            for stem, result, problem in results:
+                if problem:
+                    refused.append((None, problem))
+                    tqdm.write(problem, file=sys.stderr)
+                else:
+                    imported += 1
+                bar.update(1)
     finally:
         bar.close()
-        if pool is not None:
-            pool.terminate() if sys.exc_info()[0] else pool.close()
-            pool.join()
     problems = [why if f is None else f"{f}: {why}" for f, why in refused]
     summary = {"imported": imported, "already": already, "refused": problems, "wall_s": time.time() - t0,
                "corpus": None}
@@ -306,14 +298,8 @@ def _finish(out: Path, params: dict, problems: list[str]) -> dict:
     return meta
 
 
-def _stop(signum, frame):
-    raise KeyboardInterrupt  # so that `kill` stops the workers too, and a rerun resumes
-
-
 def cmd_import(args) -> int:
-    import signal
-
-    signal.signal(signal.SIGTERM, _stop)
+    stop_on_sigterm()
     s = import_corpus(args.src, args.out, workers=args.workers, shard=parse_shard(args.shard),
                       keep_word_times=args.keep_word_times, lexicon=args.lexicon)
     for p in s["refused"]:
