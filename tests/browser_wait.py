@@ -9,11 +9,16 @@ import time
 
 
 def wait_until(page, expression: str, *, timeout: float = 10000, poll: float = 0.05):
-    """Evaluate ``expression`` every ``poll`` s until it is truthy; TimeoutError after ``timeout`` ms."""
+    """Evaluate ``expression`` every ``poll`` s until it is truthy; TimeoutError after ``timeout`` ms. A page
+    navigating meanwhile (an answer's POST and redirect) counts as false, and the next poll asks the new page."""
     deadline = time.monotonic() + timeout / 1000
     while True:
-        if page.evaluate(f"!!({expression})"):
-            return
+        try:
+            if page.evaluate(f"!!({expression})"):
+                return
+        except Exception as exc:  # playwright's Error, whose module the callers import lazily
+            if "Execution context was destroyed" not in str(exc) and "navigat" not in str(exc):
+                raise
         if time.monotonic() > deadline:
             raise TimeoutError(f"still false after {timeout:.0f} ms: {expression}")
         time.sleep(poll)

@@ -10,15 +10,13 @@ from __future__ import annotations
 
 import argparse
 import re
+import secrets
 import sys
 import time
 from pathlib import Path
 
 from browser_wait import wait_until
-
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-        "--no-first-run"]
+from chromium import DESKTOP, launch
 
 
 def run(url: str, screenshots: Path | None) -> dict:
@@ -26,9 +24,9 @@ def run(url: str, screenshots: Path | None) -> dict:
 
     t0 = time.time()
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
-        page = browser.new_context(viewport={"width": 1280, "height": 860}).new_page()
-        page.goto(url + ("&" if "?" in url else "?") + "PROLIFIC_PID=demo-check")
+        browser = launch(p)
+        page = browser.new_context(viewport=DESKTOP).new_page()
+        page.goto(url + ("&" if "?" in url else "?") + "PROLIFIC_PID=demo-check-" + secrets.token_hex(3))
 
         def shot(name):
             if screenshots:

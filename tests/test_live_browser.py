@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -18,18 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-CHROMIUM = "/usr/bin/chromium"
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.slow,
-    pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"Debian chromium not installed at {CHROMIUM} "
-                                                           "(apt-get install -y chromium)"),
-]
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-        "--no-first-run", "--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream",
-        "--autoplay-policy=no-user-gesture-required"]
-DESKTOP = {"width": 1280, "height": 860}
-PHONE = {"width": 390, "height": 844}
+from chromium import DESKTOP, FAKE_MEDIA, PHONE, browser_marks, launch
+from net import free_port
+
+pytestmark = browser_marks()
 PAUSE_S = 1.5
 
 
@@ -48,9 +39,7 @@ def speech_wav(corpus, path: Path) -> list[tuple[float, float]]:
 @pytest.fixture
 def live_page(tiny_features, tiny_swdnn):
     """`python -m synthesis live` as a user runs it, on a free loopback port."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "synthesis", "live", str(tiny_features), str(tiny_swdnn),
                              "--bind", f"127.0.0.1:{port}"], cwd=Path(__file__).resolve().parent.parent)
     base = f"http://127.0.0.1:{port}"
@@ -86,8 +75,7 @@ def test_the_face_moves_while_the_file_speaks_and_rests_in_its_pauses(live_page,
     spans = speech_wav(Corpus(tiny_features), wav)
     total = spans[-1][1] + PAUSE_S
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True,
-                                    args=ARGS + [f"--use-file-for-fake-audio-capture={wav}"])
+        browser = launch(p, *FAKE_MEDIA, f"--use-file-for-fake-audio-capture={wav}")
         page = browser.new_context(viewport=DESKTOP).new_page()
         errors = []
         page.on("pageerror", lambda e: errors.append(str(e)))
@@ -173,7 +161,7 @@ def test_the_page_draws_the_face_as_the_aam_renders_it_and_animates_a_file_in_ti
     wav = tmp_path / "SPEECH.wav"
     speech_wav(corpus, wav)
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+        browser = launch(p, *FAKE_MEDIA)
         page = browser.new_context(viewport=DESKTOP).new_page()
         page.goto(live_page + "/")
         page.wait_for_function("window.liveFace !== undefined", timeout=60000)

@@ -16,19 +16,10 @@ from pathlib import Path
 import pytest
 
 from browser_wait import wait_until
+from chromium import DESKTOP, PHONE, browser_marks, launch
 from platform_helpers import clip_bytes, manifest_for, media_root, write_bundle  # noqa: F401
 
-CHROMIUM = "/usr/bin/chromium"
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.slow,
-    pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"Debian chromium not installed at {CHROMIUM} "
-                                                           "(apt-get install -y chromium)"),
-]
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-        "--no-first-run"]
-DESKTOP = {"width": 1280, "height": 860}
-PHONE = {"width": 390, "height": 844}
+pytestmark = browser_marks()
 
 
 @pytest.fixture
@@ -36,7 +27,7 @@ def browser():
     playwright_api = pytest.importorskip("playwright.sync_api")
     os.environ["DJANGO_ALLOW_ASYNC_UNSAFE"] = "true"  # Playwright's loop shares the thread with the ORM
     with playwright_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+        b = launch(p)
         b.csp_violations = []
         new_context = b.new_context
 

@@ -8,8 +8,9 @@ from collections import defaultdict
 
 import pytest
 
+from chromium import DESKTOP
 from platform_helpers import clip_bytes, manifest_for, media_root, write_bundle  # noqa: F401
-from test_platform_browser import DESKTOP, browser, do_trial, pytestmark, shot, sound_check  # noqa: F401
+from test_platform_browser import browser, do_trial, pytestmark, shot, sound_check  # noqa: F401
 
 
 def study_with_catch(tmp_path, *, sound_check_on: bool):

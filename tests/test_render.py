@@ -1,19 +1,18 @@
 """Rendering AAM parameters to browser-playable video: the file, its timing, its errors, Chromium playing it."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from chromium import launch, requires_chromium
 from synthesis.features.aam import AAM, psnr
 from synthesis.cli import main
 from synthesis.corpus import Corpus
 from synthesis.media import probe_mp4, read_video_frames, write_wav
 from synthesis.render import RenderError, render_clip
 
-CHROMIUM = "/usr/bin/chromium"
 
 
 @pytest.fixture(scope="module")
@@ -117,7 +116,7 @@ def test_clips_over_a_recorded_sentence_differ_only_in_the_lower_face(tiny_featu
 
 
 @pytest.mark.browser
-@pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} is absent (apt-get install chromium)")
+@requires_chromium()
 def test_a_rendered_clip_plays_to_its_end_in_chromium(gt_clip, tmp_path):
     from playwright.sync_api import sync_playwright
 
@@ -125,9 +124,7 @@ def test_a_rendered_clip_plays_to_its_end_in_chromium(gt_clip, tmp_path):
     page_file = Path(path).with_suffix(".html")
     page_file.write_text(f'<!doctype html><video id="v" muted playsinline src="{Path(path).name}"></video>')
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=[
-            "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-            "--no-first-run", "--allow-file-access-from-files"])
+        browser = launch(p, "--allow-file-access-from-files")
         try:
             page = browser.new_page()
             page.goto(page_file.as_uri())
