@@ -56,6 +56,7 @@ import aiohttp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT))
+from net import free_port  # noqa: E402
 
 CSRF = re.compile(r'name="csrfmiddlewaretoken" value="([^"]+)"')
 TRIAL = re.compile(r"Trial (\d+) of (\d+)")
@@ -156,12 +157,6 @@ class Participant:
         status, page, _ = await self.send(http, "page", "GET", f"/s/{self.slug}/done/")
         assert status == 200 and "completion-code" in page, f"done page: {status}"
         self.stats.finished += 1
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def wait_for_port(port: int):

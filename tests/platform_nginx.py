@@ -14,6 +14,14 @@ import time
 from pathlib import Path
 
 ACCEL_LOCATION = "/protected-clips/"
+# both proxied locations: keep-alive to the app, the client's host and scheme passed on
+PROXY = """\
+            proxy_pass http://study_app;
+            proxy_http_version 1.1;
+            proxy_set_header Connection "";
+            proxy_set_header Host $host;
+            proxy_set_header X-Forwarded-Proto $scheme;
+            proxy_set_header X-Forwarded-For $proxy_add_x_forwarded_for;"""
 
 
 def nginx_binary() -> str | None:
@@ -50,22 +58,12 @@ http {{
         location / {{
             limit_conn study_app {max_inflight};
             limit_conn_status 503;
-            proxy_pass http://study_app;
-            proxy_http_version 1.1;
-            proxy_set_header Connection "";
-            proxy_set_header Host $host;
-            proxy_set_header X-Forwarded-Proto $scheme;
-            proxy_set_header X-Forwarded-For $proxy_add_x_forwarded_for;
+{PROXY}
         }}
         location /clip/ {{
             limit_conn study_clips {4 * max_inflight};
             limit_conn_status 503;
-            proxy_pass http://study_app;
-            proxy_http_version 1.1;
-            proxy_set_header Connection "";
-            proxy_set_header Host $host;
-            proxy_set_header X-Forwarded-Proto $scheme;
-            proxy_set_header X-Forwarded-For $proxy_add_x_forwarded_for;
+{PROXY}
         }}
         # CLIP_ACCEL_REDIRECT={ACCEL_LOCATION}: the app names the file, nginx sends it (and its ranges)
         location {ACCEL_LOCATION} {{

@@ -2,7 +2,6 @@
 database and the media folder exactly as they were."""
 from __future__ import annotations
 
-import copy
 import json
 import os
 import zipfile

@@ -3,12 +3,12 @@ names the opaque file for nginx's internal location; an unknown token is still a
 the participant gets the bytes and the ranges, and the files themselves are not reachable by name."""
 from __future__ import annotations
 
-import http.client
 from pathlib import Path
 
 import pytest
 
 from evaluation.study.models import Clip
+from net import http_get as get
 from platform_helpers import make_study, media_root  # noqa: F401
 from platform_nginx import nginx_binary
 
@@ -61,11 +61,3 @@ def test_nginx_sends_the_clip_the_app_names_and_hides_the_files():
         assert get(port, f"/protected-clips/{clip.name}")[0] == 404  # internal: only the app's redirect reaches it
         assert get(port, "/clip/" + "0" * 32 + "/")[0] == 404
 
-
-def get(port: int, path: str, headers: dict | None = None) -> tuple[int, dict, bytes]:
-    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
-    conn.request("GET", path, headers={"Host": "127.0.0.1", **(headers or {})})
-    r = conn.getresponse()
-    body = r.read()
-    conn.close()
-    return r.status, dict(r.getheaders()), body

@@ -50,7 +50,6 @@ def test_practice_sentences_supply_the_familiarisation_trials(make_study):
 
 
 def test_each_participant_has_their_own_stored_order(make_study):
-    import random
 
     study = make_study("order", 6)
     orders = set()

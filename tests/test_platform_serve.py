@@ -2,7 +2,6 @@
 gunicorn, which serves pages, static files (whitenoise, compressed) and clips with Range support."""
 from __future__ import annotations
 
-import http.client
 import os
 import signal
 import socket
@@ -13,25 +12,11 @@ from pathlib import Path
 
 import pytest
 
+from net import free_port, http_get as get
 from platform_helpers import manifest_for, write_bundle
 
 ROOT = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.slow
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def get(port, path, headers=None):
-    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
-    conn.request("GET", path, headers={"Host": "127.0.0.1", **(headers or {})})
-    r = conn.getresponse()
-    body = r.read()
-    conn.close()
-    return r.status, dict(r.getheaders()), body
 
 
 def test_serve_runs_gunicorn_with_static_files_and_clips(tmp_path):

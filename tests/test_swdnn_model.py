@@ -6,7 +6,7 @@ import torch
 from swdnn.network import SWDNN, Normaliser, SWDNNConfig
 from synthesis.features.mfcc import FrontEnd, mfcc
 from synthesis.media import frame_count, write_wav
-from synthesis.models.swdnn import AudioStream, StreamingMFCC, SWDNNError, SWDNNModel
+from synthesis.models.swdnn import StreamingMFCC, SWDNNError, SWDNNModel
 
 
 def speechy(seconds, rate, channels=1, seed=0):

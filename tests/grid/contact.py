@@ -2,7 +2,6 @@
 Usage: python tests/grid/contact.py CORPUS WORK [UTT]; writes WORK/contact/*.mp4 and WORK/contact/contact.png."""
 import sys
 from pathlib import Path
-import numpy as np
 sys.path.insert(0, ".")
 from synthesis.features.aam import AAM
 from synthesis.corpus import Corpus
