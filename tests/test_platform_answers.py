@@ -65,3 +65,34 @@ def test_a_known_recruitment_id_gets_the_same_participant(make_study):
     assert a.pk == b.pk and study.participants.count() == 1
     with pytest.raises(services.InvalidInput, match="PROLIFIC_PID must be 1-64 letters"):
         services.participant_start(study=study, prolific_pid="<script>")
+
+
+def _statements(context) -> list[str]:
+    """The SQL statements run, less the savepoints of the test's own transaction."""
+    return [q["sql"] for q in context.captured_queries if "SAVEPOINT" not in q["sql"]]
+
+
+def test_an_answer_costs_two_statements_and_the_last_one_three(make_study):
+    """The answer is the request participants wait on most: one read, one guarded update (docs/capacity.md)."""
+    from django.db import connection
+    from django.test.utils import CaptureQueriesContext
+
+    p = services.participant_start(study=make_study("cheap", 2))
+    n = p.trials.count()
+    for index in range(n - 1):
+        with CaptureQueriesContext(connection) as context:
+            answer = services.trial_answer(participant=p, index=index, response="real", reaction_time_ms=5,
+                                           played_to_end=True)
+        assert len(_statements(context)) == 2, _statements(context)
+        assert answer.recorded and not answer.completed and answer.trial.response == "real"
+    with CaptureQueriesContext(connection) as context:
+        last = services.trial_answer(participant=p, index=n - 1, response="synthesised", reaction_time_ms=5,
+                                     played_to_end=True)
+    assert len(_statements(context)) == 3, _statements(context)
+    p.refresh_from_db()
+    assert last.completed and p.completed_at is not None
+    with CaptureQueriesContext(connection) as context:  # answered again (a double click): the first answer stands
+        again = services.trial_answer(participant=p, index=n - 1, response="real", reaction_time_ms=5,
+                                      played_to_end=True)
+    assert len(_statements(context)) == 1, _statements(context)
+    assert not again.recorded and again.completed and again.trial.response == "synthesised"

@@ -1,13 +1,15 @@
 """Writes of the perceptual study: importing sentence sets, starting participants, answering trials.
 
-Every function here is one transaction and checks its input; views and commands only call them. The
-rules of the paper's test live here: each participant's own random order (seed stored), the optional
-Latin-square design, familiarisation trials (flagged, never deleted), first answer wins; catch trials
-placed among the analysed trials at positions drawn per participant; the sound check before the first
-trial, whose second failure ends the session with no trials.
+Every function here is atomic (one transaction, or for an answer guarded statements that need none) and
+checks its input; views and commands only call them. The rules of the paper's test live here: each
+participant's own random order (seed stored), the optional Latin-square design, familiarisation trials
+(flagged, never deleted), first answer wins; catch trials placed among the analysed trials at positions
+drawn per participant; the sound check before the first trial, whose second failure ends the session
+with no trials.
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import random
 import re
@@ -19,7 +21,7 @@ from pathlib import Path
 
 from django.conf import settings
 from django.db import transaction
-from django.db.models import Count
+from django.db.models import Count, Exists, F
 from django.utils import timezone
 
 from .bundles import CATCH_CONDITION, Bundle, BundleError, read_bundle
@@ -302,32 +304,49 @@ class Answer:
 
 def trial_answer(*, participant: Participant, index: int, response: str, reaction_time_ms: int | None,
                  played_to_end: bool) -> Answer:
-    """Record ``response`` for the participant's trial ``index``; a trial answered twice keeps the first."""
+    """Record ``response`` for the participant's trial ``index``; a trial answered twice keeps the first.
+
+    Two statements on the way every answer takes (it is the request a participant waits on most often):
+    one read of the trial with what decides the answer (the study open, an earlier trial unanswered, a
+    later one waiting), and one guarded update, which only the first of racing answers gets to make. No
+    transaction is needed: answers go in order and are never taken back, so nothing the read saw can be
+    undone before the update. The last answer completes the participant in one more guarded update, in
+    one transaction with it.
+    """
     if response not in RESPONSES:
         raise InvalidInput(f"response must be one of {list(RESPONSES)}, got {response[:40]!r}")
     if reaction_time_ms is not None and not 0 <= reaction_time_ms <= MAX_REACTION_TIME_MS:
         raise InvalidInput(f"reaction time must be 0 to {MAX_REACTION_TIME_MS} ms, got {reaction_time_ms}")
-    with transaction.atomic():
-        study = Study.objects.only("is_open").get(pk=participant.study_id)
-        if not study.is_open:
+    waiting = Trial.objects.filter(participant=participant.pk, response="")
+    trial = (participant.trials.filter(index=index)
+             .annotate(study_open=F("participant__study__is_open"),
+                       earlier_waiting=Exists(waiting.filter(index__lt=index)),
+                       later_waiting=Exists(waiting.filter(index__gt=index)))
+             .first())
+    if trial is None:
+        if not Study.objects.filter(pk=participant.study_id, is_open=True).exists():
             raise StudyClosed("this study is closed and takes no more responses")
-        trial = participant.trials.filter(index=index).first()
-        if trial is None:
-            raise InvalidInput(f"trial {index + 1} does not exist for this participant")
+        raise InvalidInput(f"trial {index + 1} does not exist for this participant")
+    if not trial.study_open:
+        raise StudyClosed("this study is closed and takes no more responses")
+    if trial.earlier_waiting and not trial.response:
+        raise InvalidInput(f"trial {index + 1} is not the current trial")
+    completed = not trial.later_waiting and not trial.earlier_waiting
+    recorded = False
+    # the last answer and the completion together or not at all
+    with transaction.atomic() if completed and not trial.response else contextlib.nullcontext():
         if not trial.response:
-            if participant.trials.filter(index__lt=index, response="").exists():
-                raise InvalidInput(f"trial {index + 1} is not the current trial")
-            now = timezone.now()
-            recorded = Trial.objects.filter(pk=trial.pk, response="").update(
-                response=response, answered_at=now, reaction_time_ms=reaction_time_ms,
-                played_to_end=played_to_end) == 1
-        else:
-            recorded = False
-        completed = not participant.trials.filter(response="").exists()
-        if completed:
-            Participant.objects.filter(pk=participant.pk, completed_at__isnull=True).update(
+            fields = {"response": response, "answered_at": timezone.now(), "reaction_time_ms": reaction_time_ms,
+                      "played_to_end": played_to_end}
+            recorded = Trial.objects.filter(pk=trial.pk, response="").update(**fields) == 1
+            if recorded:
+                for name, value in fields.items():
+                    setattr(trial, name, value)
+            else:  # a racing answer to this trial came first: it stands
+                trial.refresh_from_db(fields=list(fields))
+        if completed and (recorded or participant.completed_at is None):
+            Participant.objects.filter(pk=participant.pk, completed_at__isnull=True).exclude(Exists(waiting)).update(
                 completed_at=timezone.now(), completion_code=secrets.token_hex(4).upper())
-    trial.refresh_from_db()
     return Answer(trial, recorded, completed)
 
 
