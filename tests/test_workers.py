@@ -1,0 +1,51 @@
+"""synthesis.workers: every job's result once, the initializer in each worker, one worker in this process,
+and an interrupted loop leaves no worker running."""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+
+import pytest
+
+from synthesis.workers import worker_results
+
+_STATE: dict = {}
+
+
+def _init(tag: str) -> None:
+    _STATE["tag"] = tag
+
+
+def _square(x: int) -> tuple[int, str, int]:
+    return x * x, _STATE["tag"], os.getpid()
+
+
+def _slow(x: int) -> int:
+    time.sleep(0.2)
+    return x
+
+
+def test_two_workers_return_every_result_once_each_initialised():
+    with worker_results(_square, range(12), workers=2, initializer=_init, initargs=("ready",)) as results:
+        got = list(results)
+    assert sorted(r[0] for r in got) == [x * x for x in range(12)]
+    assert {r[1] for r in got} == {"ready"}
+    assert os.getpid() not in {r[2] for r in got}  # in spawned workers, not here
+    assert not multiprocessing.active_children()
+
+
+def test_one_worker_runs_here_without_a_pool():
+    with worker_results(_square, [3, 4], workers=1, initializer=_init, initargs=("here",)) as results:
+        assert list(results) == [(9, "here", os.getpid()), (16, "here", os.getpid())]
+
+
+def test_an_interrupted_loop_terminates_the_workers_at_once():
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        with worker_results(_slow, range(200), workers=2) as results:
+            for i, _ in enumerate(results):
+                if i == 2:
+                    raise KeyboardInterrupt
+    assert time.monotonic() - t0 < 15  # 200 jobs of 0.2 s on two workers would take 20 s
+    assert not multiprocessing.active_children()
