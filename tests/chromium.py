@@ -7,6 +7,8 @@ module as a browser test that is skipped, with the apt command, where Chromium i
 from __future__ import annotations
 
 import os
+import shutil
+from pathlib import Path
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
@@ -35,3 +37,15 @@ def requires_chromium():
     import pytest
 
     return pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=MISSING)
+
+
+def screenshot(page, name: str, tmp_path: Path, *, prefix: str, env: str) -> Path:
+    """A full-page PNG ``PREFIX-NAME.png`` in ``tmp_path``, copied to the folder ``$ENV`` names when set
+    (how docs/ gets its committed screenshots)."""
+    path = Path(tmp_path) / f"{prefix}-{name}.png"
+    page.screenshot(path=str(path), full_page=True)
+    target = os.environ.get(env)
+    if target:
+        Path(target).mkdir(parents=True, exist_ok=True)
+        shutil.copy(path, Path(target) / path.name)
+    return path

@@ -1,8 +1,9 @@
-"""Loopback helpers for the tests that run real servers: a free port, and a plain GET."""
+"""Loopback helpers for the tests that run real servers: a free port, waiting for a listener, a plain GET."""
 from __future__ import annotations
 
 import http.client
 import socket
+import time
 
 
 def free_port() -> int:
@@ -21,3 +22,16 @@ def http_get(port: int, path: str, headers: dict | None = None) -> tuple[int, di
         return r.status, dict(r.getheaders()), r.read()
     finally:
         conn.close()
+
+
+def wait_for_port(port: int, timeout: float = 60.0) -> None:
+    """Return once something accepts connections on 127.0.0.1:``port``; TimeoutError after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            return
+        except OSError:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"nothing listens on 127.0.0.1:{port} after {timeout:.0f} s") from None
+            time.sleep(0.1)

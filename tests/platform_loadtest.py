@@ -42,7 +42,6 @@ import random
 import re
 import resource
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -56,7 +55,7 @@ import aiohttp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT))
-from net import free_port  # noqa: E402
+from net import free_port, wait_for_port  # noqa: E402
 
 CSRF = re.compile(r'name="csrfmiddlewaretoken" value="([^"]+)"')
 TRIAL = re.compile(r"Trial (\d+) of (\d+)")
@@ -157,16 +156,6 @@ class Participant:
         status, page, _ = await self.send(http, "page", "GET", f"/s/{self.slug}/done/")
         assert status == 200 and "completion-code" in page, f"done page: {status}"
         self.stats.finished += 1
-
-
-def wait_for_port(port: int):
-    for _ in range(600):
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=1).close()
-            return
-        except OSError:
-            time.sleep(0.1)
-    raise SystemExit(f"nothing listens on port {port}")
 
 
 def manage(env, *args) -> str:

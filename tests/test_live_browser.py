@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import time
@@ -17,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from chromium import DESKTOP, FAKE_MEDIA, PHONE, browser_marks, launch
+from chromium import screenshot, DESKTOP, FAKE_MEDIA, PHONE, browser_marks, launch
 from net import free_port
 
 pytestmark = browser_marks()
@@ -58,12 +57,7 @@ def live_page(tiny_features, tiny_swdnn):
 
 
 def shot(page, name: str, tmp_path: Path):
-    path = tmp_path / f"live-{name}.png"
-    page.screenshot(path=str(path), full_page=True)
-    target = os.environ.get("LIVE_SCREENSHOTS_DIR")
-    if target:
-        Path(target).mkdir(parents=True, exist_ok=True)
-        shutil.copy(path, Path(target) / path.name)
+    screenshot(page, name, tmp_path, prefix="live", env="LIVE_SCREENSHOTS_DIR")
 
 
 def test_the_face_moves_while_the_file_speaks_and_rests_in_its_pauses(live_page, tiny_features, tmp_path):

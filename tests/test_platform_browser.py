@@ -10,13 +10,12 @@ from __future__ import annotations
 import csv
 import io
 import os
-import shutil
 from pathlib import Path
 
 import pytest
 
 from browser_wait import wait_until
-from chromium import DESKTOP, PHONE, browser_marks, launch
+from chromium import screenshot, DESKTOP, PHONE, browser_marks, launch
 from platform_helpers import clip_bytes, manifest_for, media_root, write_bundle  # noqa: F401
 
 pytestmark = browser_marks()
@@ -56,12 +55,7 @@ def watch_csp(context, violations: list[str]) -> None:
 
 
 def shot(page, name: str, tmp_path: Path):
-    path = tmp_path / f"platform-{name}.png"
-    page.screenshot(path=str(path), full_page=True)
-    target = os.environ.get("PLATFORM_SCREENSHOTS_DIR")
-    if target:
-        Path(target).mkdir(parents=True, exist_ok=True)
-        shutil.copy(path, Path(target) / path.name)
+    screenshot(page, name, tmp_path, prefix="platform", env="PLATFORM_SCREENSHOTS_DIR")
 
 
 def do_trial(page, number: int, total: int, response: str, before_play=None):

@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
-from net import free_port, http_get as get
+from net import free_port, http_get as get, wait_for_port
 from platform_helpers import manifest_for, write_bundle
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -32,12 +30,7 @@ def test_serve_runs_gunicorn_with_static_files_and_clips(tmp_path):
     try:
         banner = server.stdout.readline()
         assert f"serving on http://127.0.0.1:{port}/" in banner and "database sqlite3" in banner
-        for _ in range(200):
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=1).close()
-                break
-            except OSError:
-                time.sleep(0.1)
+        wait_for_port(port, timeout=20)
         status, headers, body = get(port, "/s/live/")
         assert status == 200 and b"Before you start" in body
         status, headers, body = get(port, "/static/study/site.css", {"Accept-Encoding": "gzip"})
