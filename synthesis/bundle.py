@@ -40,8 +40,10 @@ CATCH_SHIFT_S = 0.5  # the shifted catch clip's sound comes this much after the 
 SOUND_EARLY_MS, SOUND_LATE_MS = 45.0, 125.0
 MAX_LAG_S = 0.75  # the lags searched, either way
 ENVELOPE_HOP_S = 0.005  # the sync estimate's time step
-# a clip's mouth must follow the ground truth's at least this well to be timed against it (the demo's
-# models: 0.67 to 0.88; a 3-epoch SW-DNN, barely off its training mean, lower and at any lag)
+LIP_COMPONENTS = 2  # the ground truth's principal lip motions a clip's lips are timed on (see motion_lag)
+# a clip's lips must follow the ground truth's at least this well to be timed against them (the models of
+# the demo: 0.62 to 0.97, of GRID s1: 0.58 to 0.90; a 2-epoch network, barely off its training mean,
+# lower and at any lag)
 MIN_MOTION_CORRELATION = 0.5
 
 
@@ -101,14 +103,43 @@ def estimate_lag(audio: np.ndarray, rate: int, opening: np.ndarray, fps: float) 
     return signal_lag(envelope, np.interp(t, np.arange(len(opening)) / fps, opening))
 
 
-def motion_lag(opening: np.ndarray, reference: np.ndarray, fps: float) -> tuple[float, float]:
-    """How much later the mouth ``opening`` moves than ``reference`` (both (frames,) at ``fps``), ms, and
-    the correlation at the peak: :func:`signal_lag` on a 5 ms grid, ``whole=True``: a mouth that barely
-    moves would otherwise match the truth's at some large lag over a short overlap."""
+def lip_shape(aam, params: np.ndarray, landmark_names: list[str]) -> np.ndarray:
+    """The lip landmarks (every point whose name has ``lip``) the parameters imply, on the AAM's shape of
+    each frame (at the mean pose): (frames, 2 x lip points) from (frames, n_params)."""
+    lips = [i for i, n in enumerate(landmark_names) if "lip" in n]
+    if not lips:
+        raise ValueError(f"the corpus's landmark names have no lip points (got {landmark_names[:6]}...): "
+                         "the A/V sync cannot be estimated")
+    return aam.shape(params)[:, lips, :].reshape(len(params), -1)
+
+
+def motion_lag(shape: np.ndarray, reference: np.ndarray, fps: float) -> tuple[float, float]:
+    """How much later the lips of ``shape`` move than those of ``reference`` (both (frames, k), or (frames,)
+    for one signal, at ``fps``), ms, and the correlation at the peak.
+
+    Both are projected on the reference's first ``LIP_COMPONENTS`` principal motions (its SVD), each
+    component put on a 5 ms grid, and matched by :func:`signal_lag` with ``whole=True`` (a mouth that
+    barely moves would otherwise match the truth's at some large lag over a short overlap), the
+    correlation averaged over the components. Why two: on the 90-sentence demo, the inner-lip opening
+    alone left 8 of its 12 SW-DNN clips too loosely matched to be timed (r 0.25 to 0.48), and so does
+    the first component, which there is a slow drift no model predicts; on GRID s1 the third component
+    is (5 of 40 model clips untimed with three). With two, every model clip of both bundles is timed
+    (the demo's 24 at r 0.62 to 0.97, within 13 ms; GRID's 40 at 0.58 to 0.90, within 76 ms), and each
+    one delayed by 300 ms (320 at GRID's 25 fps) is found at 239 to 359 ms and refused.
+    """
+    shape, reference = np.asarray(shape, np.float64), np.asarray(reference, np.float64)
+    if reference.ndim == 1:
+        shape, reference = shape[:, None], reference[:, None]
+    mean = reference.mean(axis=0)
+    _, _, vt = np.linalg.svd(reference - mean, full_matrices=False)
+    basis = vt[:LIP_COMPONENTS].T
     t = np.arange(0, len(reference) / fps, ENVELOPE_HOP_S)
-    frames = np.arange(len(reference)) / fps
-    return signal_lag(np.interp(t, np.arange(len(opening)) / fps, opening), np.interp(t, frames, reference),
-                      whole=True)
+
+    def on_grid(x):
+        components = (x - mean) @ basis
+        return np.stack([np.interp(t, np.arange(len(x)) / fps, c) for c in components.T], axis=1)
+
+    return signal_lag(on_grid(shape), on_grid(reference), whole=True)
 
 
 def signal_lag(x: np.ndarray, y: np.ndarray, *, whole: bool = False) -> tuple[float, float]:
@@ -116,22 +147,29 @@ def signal_lag(x: np.ndarray, y: np.ndarray, *, whole: bool = False) -> tuple[fl
 
     For each lag of +-0.75 s the Pearson correlation of the overlap, or with ``whole`` the products of the
     overlap summed over the whole length (means and SDs of the whole signals), which shrinks the
-    correlation of short overlaps; the peak refined by a parabola through its neighbours. (nan, nan)
-    when either signal is constant.
+    correlation of short overlaps; the peak refined by a parabola through its neighbours. With ``whole``,
+    x and y may be (n, channels): the channels' correlations are averaged, over the channels that move in
+    both. (nan, nan) when either signal is constant.
     """
     n = min(len(x), len(y))
     x, y = np.asarray(x[:n], np.float64), np.asarray(y[:n], np.float64)
-    if n < 10 or x.std() < 1e-9 or y.std() < 1e-9:
+    if x.ndim == 1:
+        x, y = x[:, None], y[:, None]
+    moving = (x.std(axis=0) > 1e-9) & (y.std(axis=0) > 1e-9)
+    if n < 10 or not moving.any():
         return float("nan"), float("nan")
+    x, y = x[:, moving], y[:, moving]
     max_lag = min(int(MAX_LAG_S / ENVELOPE_HOP_S), n // 2)
     lags = np.arange(-max_lag, max_lag + 1)
 
     if whole:
-        x, y = (x - x.mean()) / x.std(), (y - y.mean()) / y.std()
+        x, y = (x - x.mean(axis=0)) / x.std(axis=0), (y - y.mean(axis=0)) / y.std(axis=0)
+    else:
+        x, y = x[:, 0], y[:, 0]
 
     def pearson(a, b):
         if whole:
-            return float(a @ b / n)
+            return float(np.sum(a * b) / (n * a.shape[1]))
         a, b = a - a.mean(), b - b.mean()
         den = np.sqrt((a @ a) * (b @ b))
         return float(a @ b / den) if den > 0 else -1.0
@@ -251,18 +289,18 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
         (tmp / "clips").mkdir()
         jobs, report = [], []
 
-        def add(source, audio, rate, audio_path, clip, sentence, condition, opening, truth, checked=True, *,
+        def add(source, audio, rate, audio_path, clip, sentence, condition, params, gt, checked=True, *,
                 over: str, first_only: bool = False, sound_shift_ms: float = 0.0):
-            """Queue a clip's render and estimate its sync: the sound's deliberate shift less the clip's
-            mouth's lag behind the recording's (``truth``), which the motions' correlation measures
-            precisely even for a synthetic mouth that moves too little for the sound to time it. The
-            sound's envelope against the recording's mouth is reported, not judged."""
+            """Queue a clip's render and estimate its sync: the sound's deliberate shift less the lag of the
+            clip's lips (``params``) behind the recording's (``gt``), which the motions' correlation
+            measures precisely even for a synthetic mouth that moves too little for the sound to time it.
+            The sound's envelope against the recording's mouth is reported, not judged."""
             if isinstance(source, np.ndarray):
                 np.save(tmp / f"{Path(clip).stem}.npy", np.asarray(source, dtype=np.float32))
                 source = tmp / f"{Path(clip).stem}.npy"
             jobs.append((str(source), str(audio_path), str(tmp / clip), corpus.fps, str(corpus.root), over, first_only))
-            sound, _ = estimate_lag(audio, rate, truth, corpus.fps)
-            motion, r = motion_lag(opening, truth, corpus.fps)
+            sound, _ = estimate_lag(audio, rate, inner_lip_opening(aam, gt, names), corpus.fps)
+            motion, r = motion_lag(lip_shape(aam, params, names), lip_shape(aam, gt, names), corpus.fps)
             lag = sound_shift_ms - motion if r >= MIN_MOTION_CORRELATION else float("nan")  # nan: "unknown"
             report.append({"clip": clip, "sentence": sentence, "condition": condition, "lag_ms": lag,
                            "sound_vs_gt_ms": sound, "motion_vs_gt_ms": motion, "correlation": r,
@@ -273,27 +311,24 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
             params = {REAL_CONDITION: corpus.visual(utt)}
             for name, model in models.items():
                 params[name] = model.predict(audio, rate)
-            truth = inner_lip_opening(aam, params[REAL_CONDITION], names)
             for name, p in params.items():
                 add(p, audio, rate, corpus.path(utt, "audio.wav"), f"clips/{ids[utt]}-{name}.mp4", ids[utt], name,
-                    inner_lip_opening(aam, p, names), truth, over=utt)
+                    p, params[REAL_CONDITION], over=utt)
         catch_trials = []
         for i, kind in enumerate(catch_kinds(corpus, catch)):
             utt, key = utts[i % len(utts)], f"catch-{i + 1:02d}"
             audio, rate = corpus.audio(utt)
             gt, clip, audio_path = corpus.visual(utt), f"clips/{key}.mp4", corpus.path(utt, "audio.wav")
-            truth = inner_lip_opening(aam, gt, names)
             if kind == "shifted":  # the face of the recording, its sound half a second late
                 audio = shift_sound(audio, rate, CATCH_SHIFT_S)
                 audio_path = tmp / f"{key}.wav"
                 write_wav(audio_path, audio, rate)
-                source, opening = gt, inner_lip_opening(aam, gt, names)
+                source = face = gt
             elif kind == "frozen":  # the first frame held while the sound plays
-                source = np.repeat(gt[:1], len(gt), axis=0)
-                opening = inner_lip_opening(aam, source, names)
-            else:  # the raw recording
-                source, opening = corpus.path(utt, "video.mp4"), landmark_opening(corpus.landmarks(utt), names)
-            add(source, audio, rate, audio_path, clip, key, f"catch ({kind})", opening, truth, checked=False,
+                source = face = np.repeat(gt[:1], len(gt), axis=0)
+            else:  # the raw recording, whose face the ground truth's parameters encode
+                source, face = corpus.path(utt, "video.mp4"), gt
+            add(source, audio, rate, audio_path, clip, key, f"catch ({kind})", face, gt, checked=False,
                 over=utt, first_only=kind == "frozen", sound_shift_ms=1000 * CATCH_SHIFT_S if kind == "shifted" else 0)
             catch_trials.append({"id": key, "clip": clip, "answer": "Real" if kind == "recording" else "Synthesised"})
 

@@ -50,3 +50,23 @@ def test_a_mouth_moving_later_than_the_truth_has_a_positive_motion_lag():
     found, r = motion_lag(later, opening, fps)
     assert found == pytest.approx(200, abs=10) and r > 0.9
     assert motion_lag(opening, opening, fps) == pytest.approx((0.0, 1.0))
+
+
+def test_the_lips_are_timed_on_the_truths_main_motions_not_a_drift_the_model_misses():
+    """A truth whose largest lip motion is a slow drift the model follows only loosely (as the demo's first
+    lip component): timed on that motion alone the clip would be left untimed; on the truth's two main
+    motions it is timed, 100 ms late."""
+    from synthesis.bundle import MIN_MOTION_CORRELATION, motion_lag
+
+    fps, n = 30, 120
+    t = np.arange(n) / fps
+    rng = np.random.default_rng(0)
+    speech = np.stack([np.sin(2 * np.pi * 3.1 * t) + 0.5 * np.sin(2 * np.pi * 5.3 * t),
+                       np.cos(2 * np.pi * 4.2 * t)], 1)
+    drift = 6 * np.cumsum(rng.normal(size=n)) / np.sqrt(n)
+    truth = np.column_stack([drift, 2 * speech])  # the drift has the most variance
+    late = np.concatenate([np.repeat(speech[:1], 3, 0), speech[:-3]])  # 3 frames = 100 ms late
+    model = np.column_stack([0.4 * drift + rng.normal(scale=2.5, size=n), 2 * late])
+    assert motion_lag(model[:, 0], truth[:, 0], fps)[1] < MIN_MOTION_CORRELATION
+    found, r = motion_lag(model, truth, fps)
+    assert found == pytest.approx(100, abs=10) and r > MIN_MOTION_CORRELATION + 0.1
