@@ -1,7 +1,7 @@
 """The one place that launches Debian's Chromium for the browser tests and the demo's participant check.
 
 Playwright cannot download its own browsers here, so every launch names ``/usr/bin/chromium`` (which
-decodes H.264) and the flags a headless run in a container needs. ``BROWSER_TEST_MARKS`` marks a test
+decodes H.264) and the flags a headless run in a container needs. ``browser_marks()`` marks a test
 module as a browser test that is skipped, with the apt command, where Chromium is not installed.
 """
 from __future__ import annotations

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from chromium import screenshot, DESKTOP, FAKE_MEDIA, PHONE, browser_marks, launch
+from chromium import DESKTOP, FAKE_MEDIA, PHONE, browser_marks, launch, screenshot
 from net import free_port
 
 pytestmark = browser_marks()

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from browser_wait import wait_until
-from chromium import screenshot, DESKTOP, PHONE, browser_marks, launch
+from chromium import DESKTOP, PHONE, browser_marks, launch, screenshot
 from platform_helpers import clip_bytes, manifest_for, media_root, write_bundle  # noqa: F401
 
 pytestmark = browser_marks()
