@@ -3,6 +3,8 @@ bundle) one way of running in parallel.
 
 Workers are spawned, never forked: the parent may have run torch's, OpenCV's or BLAS's thread pools, and
 a forked child inherits them locked. One worker (or one job) runs in this process, with no pool to start.
+A job that raises raises here; a worker that dies (killed for memory, a crash in a library, an
+initializer that fails) raises ``BrokenProcessPool`` here instead of leaving the build waiting forever.
 On any exception in the caller's loop, Ctrl-C included, the workers are terminated at once, so that a
 rerun can resume; :func:`stop_on_sigterm` makes ``kill`` a Ctrl-C.
 """
@@ -10,6 +12,7 @@ from __future__ import annotations
 
 import multiprocessing
 import signal
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from typing import Callable, Iterable, Iterator
 
@@ -26,15 +29,38 @@ def worker_results(fn: Callable, jobs: Iterable, *, workers: int, initializer: C
             initializer(*initargs)
         yield map(fn, jobs)
         return
-    pool = multiprocessing.get_context("spawn").Pool(min(workers, len(jobs)), initializer, initargs)
+    pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn"),
+                               initializer=initializer, initargs=initargs)
+
+    def finished() -> Iterator:
+        pending = {pool.submit(fn, job) for job in jobs}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield future.result()  # a job's exception, or BrokenProcessPool for a dead worker
+
     try:
-        yield pool.imap_unordered(fn, jobs)
+        yield finished()
     except BaseException:
-        pool.terminate()
-        pool.join()
+        _terminate(pool)
         raise
-    pool.close()
-    pool.join()
+    pool.shutdown()
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Stop the workers now: queued jobs dropped, running ones killed. (The executor has no terminate()
+    before Python 3.14, and its shutdown forgets its processes and its manager thread, so both are taken
+    first; the thread is joined last, as it finishes off a pool that a dead worker broke.)"""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(10)
+    if manager is not None:
+        manager.join(30)
 
 
 def _interrupt(signum, frame):

@@ -1,5 +1,6 @@
-"""synthesis.workers: every job's result once, the initializer in each worker, one worker in this process,
-and an interrupted loop leaves no worker running."""
+"""synthesis.workers: every job's result once, the initializer in each worker, one worker in this process;
+an interrupted loop, a job that raises and a worker that dies leave no worker running and no build
+waiting forever."""
 from __future__ import annotations
 
 import multiprocessing
@@ -26,6 +27,23 @@ def _slow(x: int) -> int:
     return x
 
 
+def _fails_on_3(x: int) -> int:
+    if x == 3:
+        raise ValueError(f"job {x}: bad input")
+    time.sleep(0.05)
+    return x
+
+
+def _dies_on_3(x: int) -> int:
+    if x == 3:
+        os._exit(9)  # as a worker killed for memory
+    return x
+
+
+def _broken_init() -> None:
+    raise RuntimeError("no model here")
+
+
 def test_two_workers_return_every_result_once_each_initialised():
     with worker_results(_square, range(12), workers=2, initializer=_init, initargs=("ready",)) as results:
         got = list(results)
@@ -48,4 +66,23 @@ def test_an_interrupted_loop_terminates_the_workers_at_once():
                 if i == 2:
                     raise KeyboardInterrupt
     assert time.monotonic() - t0 < 15  # 200 jobs of 0.2 s on two workers would take 20 s
+    assert not multiprocessing.active_children()
+
+
+def test_a_job_that_raises_raises_here_and_stops_the_workers():
+    with pytest.raises(ValueError, match="job 3: bad input"):
+        with worker_results(_fails_on_3, range(40), workers=2) as results:
+            list(results)
+    assert not multiprocessing.active_children()
+
+
+@pytest.mark.parametrize("fn, initializer", [(_dies_on_3, None), (_square, _broken_init)])
+def test_a_dead_worker_or_a_failing_initializer_raises_instead_of_hanging(fn, initializer):
+    from concurrent.futures.process import BrokenProcessPool
+
+    t0 = time.monotonic()
+    with pytest.raises(BrokenProcessPool):
+        with worker_results(fn, range(20), workers=2, initializer=initializer) as results:
+            list(results)
+    assert time.monotonic() - t0 < 30
     assert not multiprocessing.active_children()
