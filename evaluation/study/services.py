@@ -1,11 +1,11 @@
 """Writes of the perceptual study: importing sentence sets, starting participants, answering trials.
 
-Every function here is atomic (one transaction, or for an answer guarded statements that need none) and
-checks its input; views and commands only call them. The rules of the paper's test live here: each
-participant's own random order (seed stored), the optional Latin-square design, familiarisation trials
-(flagged, never deleted), first answer wins; catch trials placed among the analysed trials at positions
-drawn per participant; the sound check before the first trial, whose second failure ends the session
-with no trials.
+Every function here keeps the database consistent on its own (one transaction, or for an answer guarded
+statements that need none) and checks its input; views and commands only call them. The rules of the
+paper's test live here: each participant's own random order (seed stored), the optional Latin-square
+design, familiarisation trials (flagged, never deleted), first answer wins; catch trials placed among
+the analysed trials at positions drawn per participant; the sound check before the first trial, whose
+second failure ends the session with no trials.
 """
 from __future__ import annotations
 
@@ -308,10 +308,10 @@ def trial_answer(*, participant: Participant, index: int, response: str, reactio
 
     Two statements on the way every answer takes (it is the request a participant waits on most often):
     one read of the trial with what decides the answer (the study open, an earlier trial unanswered, a
-    later one waiting), and one guarded update, which only the first of racing answers gets to make. No
-    transaction is needed: answers go in order and are never taken back, so nothing the read saw can be
-    undone before the update. The last answer completes the participant in one more guarded update, in
-    one transaction with it.
+    later one waiting), and one guarded update (trial unanswered, study open), which only the first of
+    racing answers gets to make and none once the study has closed. No transaction is needed: answers go
+    in order and are never taken back, so an earlier trial the read saw answered stays answered. The last
+    answer completes the participant in one more guarded update, in one transaction with it.
     """
     if response not in RESPONSES:
         raise InvalidInput(f"response must be one of {list(RESPONSES)}, got {response[:40]!r}")
@@ -338,12 +338,17 @@ def trial_answer(*, participant: Participant, index: int, response: str, reactio
         if not trial.response:
             fields = {"response": response, "answered_at": timezone.now(), "reaction_time_ms": reaction_time_ms,
                       "played_to_end": played_to_end}
-            recorded = Trial.objects.filter(pk=trial.pk, response="").update(**fields) == 1
+            # no join in the update (a join makes Django filter by a subquery, which a racing update's
+            # commit does not re-check): the study's state is an EXISTS beside the row's own guard
+            still_open = Exists(Study.objects.filter(pk=participant.study_id, is_open=True))
+            recorded = Trial.objects.filter(still_open, pk=trial.pk, response="").update(**fields) == 1
             if recorded:
                 for name, value in fields.items():
                     setattr(trial, name, value)
-            else:  # a racing answer to this trial came first: it stands
+            else:  # a racing answer to this trial came first, and stands; or the study closed meanwhile
                 trial.refresh_from_db(fields=list(fields))
+                if not trial.response:
+                    raise StudyClosed("this study is closed and takes no more responses")
         if completed and (recorded or participant.completed_at is None):
             Participant.objects.filter(pk=participant.pk, completed_at__isnull=True).exclude(Exists(waiting)).update(
                 completed_at=timezone.now(), completion_code=secrets.token_hex(4).upper())
