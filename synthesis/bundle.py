@@ -31,7 +31,7 @@ import numpy as np
 
 from synthesis.corpus import Corpus
 from synthesis.media import atomic_path
-from synthesis.workers import worker_results
+from synthesis.workers import stop_on_sigterm, worker_results
 
 REAL_CONDITION = "GT"
 BUNDLE_FORMAT = 1  # 2 when the bundle has catch trials
@@ -128,8 +128,9 @@ def motion_lag(shape: np.ndarray, reference: np.ndarray, fps: float) -> tuple[fl
     one delayed by 300 ms (320 at GRID's 25 fps) is found at 239 to 359 ms and refused.
     """
     shape, reference = np.asarray(shape, np.float64), np.asarray(reference, np.float64)
-    if reference.ndim == 1:
-        shape, reference = shape[:, None], reference[:, None]
+    shape, reference = (x[:, None] if x.ndim == 1 else x for x in (shape, reference))
+    if len(shape) < 2 or len(reference) < 2:
+        return float("nan"), float("nan")
     mean = reference.mean(axis=0)
     _, _, vt = np.linalg.svd(reference - mean, full_matrices=False)
     basis = vt[:LIP_COMPONENTS].T
@@ -148,22 +149,27 @@ def signal_lag(x: np.ndarray, y: np.ndarray, *, whole: bool = False) -> tuple[fl
     For each lag of +-0.75 s the Pearson correlation of the overlap, or with ``whole`` the products of the
     overlap summed over the whole length (means and SDs of the whole signals), which shrinks the
     correlation of short overlaps; the peak refined by a parabola through its neighbours. With ``whole``,
-    x and y may be (n, channels): the channels' correlations are averaged, over the channels that move in
-    both. (nan, nan) when either signal is constant.
+    x and y may be (n, channels): the correlations are averaged over the channels in which y moves, a
+    channel in which x is still counting as 0. (nan, nan) when x or y does not move at all.
     """
     n = min(len(x), len(y))
     x, y = np.asarray(x[:n], np.float64), np.asarray(y[:n], np.float64)
     if x.ndim == 1:
         x, y = x[:, None], y[:, None]
-    moving = (x.std(axis=0) > 1e-9) & (y.std(axis=0) > 1e-9)
-    if n < 10 or not moving.any():
+    elif not whole:
+        raise ValueError("signal_lag: several channels need whole=True")
+    if n < 10:
         return float("nan"), float("nan")
-    x, y = x[:, moving], y[:, moving]
+    sx, sy = x.std(axis=0), y.std(axis=0)
+    x, y, sx, sy = x[:, sy > 1e-9], y[:, sy > 1e-9], sx[sy > 1e-9], sy[sy > 1e-9]
+    if not (sx > 1e-9).any():
+        return float("nan"), float("nan")
     max_lag = min(int(MAX_LAG_S / ENVELOPE_HOP_S), n // 2)
     lags = np.arange(-max_lag, max_lag + 1)
 
     if whole:
-        x, y = (x - x.mean(axis=0)) / x.std(axis=0), (y - y.mean(axis=0)) / y.std(axis=0)
+        x = np.where(sx > 1e-9, (x - x.mean(axis=0)) / np.where(sx > 1e-9, sx, 1.0), 0.0)
+        y = (y - y.mean(axis=0)) / sy
     else:
         x, y = x[:, 0], y[:, 0]
 
@@ -381,6 +387,8 @@ def write_sync_report(path: Path, report: list[dict]) -> None:
 
 def cmd_bundle(args) -> int:
     from synthesis.models import parse_named_models
+
+    stop_on_sigterm()
 
     out = Path(args.out)
     manifest = make_bundle(Corpus(args.corpus), parse_named_models(args.model), out, sentences=args.sentences,

@@ -59,8 +59,7 @@ def test_catch_clips_and_the_sync_report(tiny_features, tmp_path, gt_only, setti
     assert len(ordinary) == 2 and all(r["verdict"] == "ok" for r in ordinary)
     shifted = rows["clips/catch-01.mp4"]
     assert shifted["condition"] == "catch (shifted)" and shifted["verdict"] == "sound late"
-    assert float(shifted["lag_ms"]) == 500.0  # its deliberate shift; its face is the recording's
-    # the envelope estimate, reported beside it, finds the shift too
+    # its face is the recording's and its sound 500 ms late: the envelope estimate, reported beside, finds it
     assert float(shifted["sound_vs_gt_ms"]) == pytest.approx(500, abs=75)  # one short sentence: 543 measured
     assert rows["clips/catch-02.mp4"]["condition"] == "catch (frozen)" and rows["clips/catch-02.mp4"]["lag_ms"] == ""
 

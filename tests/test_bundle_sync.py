@@ -70,3 +70,17 @@ def test_the_lips_are_timed_on_the_truths_main_motions_not_a_drift_the_model_mis
     assert motion_lag(model[:, 0], truth[:, 0], fps)[1] < MIN_MOTION_CORRELATION
     found, r = motion_lag(model, truth, fps)
     assert found == pytest.approx(100, abs=10) and r > MIN_MOTION_CORRELATION + 0.1
+
+
+def test_motion_lag_edge_cases():
+    """A still clip against a moving truth is untimed; a clip still in one of the truth's motions counts
+    that motion as unmatched, not as absent; empty or one-frame clips are untimed."""
+    from synthesis.bundle import motion_lag
+
+    fps, t = 30, np.arange(90) / 30
+    truth = np.column_stack([2 * np.sin(2 * np.pi * 2 * t), np.cos(2 * np.pi * 3.3 * t)])  # two distinct motions
+    assert np.isnan(motion_lag(np.repeat(truth[:1], 90, 0), truth, fps)[0])
+    one_motion = np.column_stack([truth[:, 0], np.zeros(90)])
+    assert motion_lag(one_motion, truth, fps)[1] == pytest.approx(0.5, abs=0.05)
+    assert np.isnan(motion_lag(truth[:0], truth, fps)[0]) and np.isnan(motion_lag(truth[:1], truth[:1], fps)[0])
+    assert motion_lag(truth[:, 0], truth[:, 0], fps) == pytest.approx((0.0, 1.0))

@@ -25,7 +25,7 @@ from synthesis.features.aam import AAM, AAMConfig
 from synthesis.features.mfcc import FrontEnd, mfcc
 from synthesis.corpus import Corpus
 from synthesis.media import atomic_path, frame_count, read_video_frames
-from synthesis.workers import worker_results
+from synthesis.workers import stop_on_sigterm, worker_results
 
 MANIFEST = "features.json"
 
@@ -164,6 +164,7 @@ def extract_features(root, *, workers: int | None = None, force: bool = False, p
 
 
 def cmd_features(args) -> int:
+    stop_on_sigterm()
     if args.report:
         corpus = Corpus(args.corpus)
         aam = AAM.load(corpus.aam_path)
