@@ -4,6 +4,7 @@ textbook design effect. ``pytest tests/test_study_mixed_effects.py -s -m slow`` 
 from __future__ import annotations
 
 import math
+import random
 
 import numpy as np
 import pytest
@@ -76,4 +77,14 @@ def test_the_planning_line_uses_the_design_effect_of_the_between_participant_var
 def test_a_study_whose_answers_separate_gets_no_estimates_and_no_error():
     # every clip judged real: the MLE of every log-odds is infinite (the export once failed here)
     responses = [stats.Response(f"p{p}", f"s{s}", c, 1) for p in range(3) for s in range(2) for c in CONDITIONS]
+    assert stats.mixed_effects(responses, conditions=CONDITIONS, real_condition="GT") is None
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_one_condition_answered_all_alike_gets_no_estimates_and_no_error(seed):
+    # every GT clip judged real, the others at random: quasi-separation, the GT log-odds run off towards
+    # infinity with a huge standard error (the export once failed here with an OverflowError)
+    rng = random.Random(seed)
+    responses = [stats.Response(f"p{p}", f"s{s}", c, 1 if c == "GT" else int(rng.random() < 0.5))
+                 for p in range(4) for s in range(4) for c in CONDITIONS]
     assert stats.mixed_effects(responses, conditions=CONDITIONS, real_condition="GT") is None

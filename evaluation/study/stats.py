@@ -19,6 +19,7 @@ from itertools import combinations
 from statistics import NormalDist
 
 Z95 = NormalDist().inv_cdf(0.975)  # 1.959964...
+MAX_LOG_ODDS = 15.0  # |log-odds| past this (P = 1 - 3e-7) is no estimate but quasi-separation
 
 
 @dataclass(frozen=True)
@@ -387,12 +388,14 @@ def mixed_effects(responses: list[Response], *, conditions: list[str], real_cond
         # information vanishes and no estimate exists; the analysis says "not enough data" instead
         return None
     mean = c[:k]
-    if not np.isfinite(cov).all():
+    if not np.isfinite(cov).all() or np.abs(mean).max() > MAX_LOG_ODDS:
+        # quasi-separation (one condition answered all alike, the others not): Newton walks its log-odds
+        # towards infinity and stops somewhere far out, with a huge standard error; no estimate exists
         return None
     norm = NormalDist()
 
     def expit(v: float) -> float:
-        return 1 / (1 + math.exp(-v))
+        return 0.5 * (1 + math.tanh(v / 2))  # 1 / (1 + exp(-v)), without overflow
 
     effects = []
     for j, condition in enumerate(columns):
