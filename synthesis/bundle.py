@@ -121,9 +121,9 @@ def motion_lag(shape: np.ndarray, reference: np.ndarray, fps: float) -> tuple[fl
     component put on a 5 ms grid, and matched by :func:`signal_lag` with ``whole=True`` (a mouth that
     barely moves would otherwise match the truth's at some large lag over a short overlap), the
     correlation averaged over the components. Why two: on the 90-sentence demo, the inner-lip opening
-    alone left 8 of its 12 SW-DNN clips too loosely matched to be timed (r 0.25 to 0.48), and so does
-    the first component, which there is a slow drift no model predicts; on GRID s1 the third component
-    is (5 of 40 model clips untimed with three). With two, every model clip of both bundles is timed
+    alone left 8 of its 12 SW-DNN clips too loosely matched to be timed (r 0.25 to 0.48), as would the
+    first component alone, there a slow drift no model predicts; on GRID s1 the third component is one
+    the models miss (5 of 40 model clips untimed with three). With two, every model clip of both bundles is timed
     (the demo's 24 at r 0.62 to 0.97, within 13 ms; GRID's 40 at 0.58 to 0.90, within 76 ms), and each
     one delayed by 300 ms (320 at GRID's 25 fps) is found at 239 to 359 ms and refused.
     """
