@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import os
+import shutil
+from pathlib import Path
 
 import pytest
 
@@ -94,3 +96,22 @@ def tiny_swdnn(tiny_features, tmp_path_factory):
     model.fit(Corpus(tiny_features))
     model.save(path)
     return path
+
+
+@pytest.fixture
+def corpus_with_another_aam(tmp_path):
+    """``make(root)``: a copy of the corpus at ``root`` whose AAM differs by one pixel of its mean frame, so
+    that its hash differs too: a model trained on the original must be refused with it."""
+    from synthesis.features.aam import AAM
+
+    def make(root) -> Path:
+        other = tmp_path / "other"
+        shutil.copytree(root, other)
+        aam = AAM.load(other / "aam.npz")
+        aam.mean_frame_ = aam.mean_frame_.copy()
+        aam.mean_frame_[0, 0] ^= 1
+        aam._prepare()
+        aam.save(other / "aam.npz")
+        return other
+
+    return make

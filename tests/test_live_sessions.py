@@ -184,19 +184,9 @@ def test_two_sessions_batched_together_each_get_their_own_offline_frames(live):
     assert ga["ready"]["lookahead_ms"] == pytest.approx(server.lookahead_ms, abs=0.1)
 
 
-def test_the_server_refuses_a_model_of_another_aam(live, tmp_path):
-    import shutil
-
+def test_the_server_refuses_a_model_of_another_aam(live, corpus_with_another_aam):
     from synthesis.live.server import LiveError, load_server
 
-    other = tmp_path / "other"
-    shutil.copytree(live["corpus"].root, other)
-    from synthesis.features.aam import AAM
-
-    aam = AAM.load(other / "aam.npz")
-    aam.mean_frame_ = aam.mean_frame_.copy()
-    aam.mean_frame_[0, 0] ^= 1
-    aam._prepare()
-    aam.save(other / "aam.npz")
+    other = corpus_with_another_aam(live["corpus"].root)
     with pytest.raises(LiveError, match="trained for another AAM"):
         load_server(other, live["path"])

@@ -76,19 +76,10 @@ def test_json_without_the_corpus_has_no_landmarks_and_npy_is_the_parameters_rend
     assert np.allclose(np.load(predict(setup, "npy")), params)
 
 
-def test_predict_refuses_a_corpus_of_another_aam(setup, tmp_path, capsys):
-    import shutil
-
-    from synthesis.features.aam import AAM
+def test_predict_refuses_a_corpus_of_another_aam(setup, tmp_path, capsys, corpus_with_another_aam):
     from synthesis.cli import main
 
-    other = tmp_path / "other"
-    shutil.copytree(setup["corpus"].root, other)
-    aam = AAM.load(other / "aam.npz")
-    aam.mean_frame_ = aam.mean_frame_.copy()
-    aam.mean_frame_[0, 0] ^= 1
-    aam._prepare()
-    aam.save(other / "aam.npz")
+    other = corpus_with_another_aam(setup["corpus"].root)
     out = tmp_path / "t.csv"
     assert main(["predict", str(setup["model"]), str(setup["audio"]), "--out", str(out), "--format", "csv",
                  "--corpus", str(other)]) == 2
