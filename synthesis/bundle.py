@@ -295,18 +295,27 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
         (tmp / "clips").mkdir()
         jobs, report = [], []
 
-        def add(source, audio, rate, audio_path, clip, sentence, condition, params, gt, checked=True, *,
+        truths, sounds = {}, {}  # per sentence and per sound: shared by every clip of the sentence
+
+        def add(source, audio, rate, audio_path, clip, sentence, condition, face, checked=True, *,
                 over: str, first_only: bool = False, sound_shift_ms: float = 0.0):
             """Queue a clip's render and estimate its sync: the sound's deliberate shift less the lag of the
-            clip's lips (``params``) behind the recording's (``gt``), which the motions' correlation
-            measures precisely even for a synthetic mouth that moves too little for the sound to time it.
-            The sound's envelope against the recording's mouth is reported, not judged."""
+            clip's lips (``face``, parameters) behind the recording's (utterance ``over``), which the
+            motions' correlation measures precisely even for a synthetic mouth that moves too little for
+            the sound to time it. The sound's envelope against the recording's mouth is reported, not
+            judged."""
             if isinstance(source, np.ndarray):
                 np.save(tmp / f"{Path(clip).stem}.npy", np.asarray(source, dtype=np.float32))
                 source = tmp / f"{Path(clip).stem}.npy"
             jobs.append((str(source), str(audio_path), str(tmp / clip), corpus.fps, str(corpus.root), over, first_only))
-            sound, _ = estimate_lag(audio, rate, inner_lip_opening(aam, gt, names), corpus.fps)
-            motion, r = motion_lag(lip_shape(aam, params, names), lip_shape(aam, gt, names), corpus.fps)
+            if over not in truths:
+                gt = corpus.visual(over)
+                truths[over] = inner_lip_opening(aam, gt, names), lip_shape(aam, gt, names)
+            opening, lips = truths[over]
+            if str(audio_path) not in sounds:
+                sounds[str(audio_path)] = estimate_lag(audio, rate, opening, corpus.fps)[0]
+            sound = sounds[str(audio_path)]
+            motion, r = motion_lag(lip_shape(aam, face, names), lips, corpus.fps)
             lag = sound_shift_ms - motion if r >= MIN_MOTION_CORRELATION else float("nan")  # nan: "unknown"
             report.append({"clip": clip, "sentence": sentence, "condition": condition, "lag_ms": lag,
                            "sound_vs_gt_ms": sound, "motion_vs_gt_ms": motion, "correlation": r,
@@ -319,7 +328,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
                 params[name] = model.predict(audio, rate)
             for name, p in params.items():
                 add(p, audio, rate, corpus.path(utt, "audio.wav"), f"clips/{ids[utt]}-{name}.mp4", ids[utt], name,
-                    p, params[REAL_CONDITION], over=utt)
+                    p, over=utt)
         catch_trials = []
         for i, kind in enumerate(catch_kinds(corpus, catch)):
             utt, key = utts[i % len(utts)], f"catch-{i + 1:02d}"
@@ -334,7 +343,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
                 source = face = np.repeat(gt[:1], len(gt), axis=0)
             else:  # the raw recording, whose face the ground truth's parameters encode
                 source, face = corpus.path(utt, "video.mp4"), gt
-            add(source, audio, rate, audio_path, clip, key, f"catch ({kind})", face, gt, checked=False,
+            add(source, audio, rate, audio_path, clip, key, f"catch ({kind})", face, checked=False,
                 over=utt, first_only=kind == "frozen", sound_shift_ms=1000 * CATCH_SHIFT_S if kind == "shifted" else 0)
             catch_trials.append({"id": key, "clip": clip, "answer": "Real" if kind == "recording" else "Synthesised"})
 
