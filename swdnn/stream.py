@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from .network import SWDNN, Normaliser, predict_windows
+from .windows import audio_centres
 
 
 def lookahead_ms(*, audio_window: int, visual_window: int, fps: float, mfcc_rate: float = 100) -> float:
@@ -57,9 +58,9 @@ class StreamingPredictor:
         self._pending = None  # (first, upto): frames whose inputs `feed` returned, awaiting `take`
 
     def _centres(self, first: int, upto: int) -> np.ndarray:
-        """``c_k`` of frames ``first ... upto - 1`` (as :func:`swdnn.windows.audio_centres`)."""
+        """``c_k`` of frames ``first ... upto - 1``."""
         cfg = self.net.config
-        return np.floor(cfg.mfcc_rate * np.arange(first, upto, dtype=np.float64) / cfg.fps + 0.5).astype(np.int64)
+        return audio_centres(upto, fps=cfg.fps, mfcc_rate=cfg.mfcc_rate, first=first)
 
     def _frames_at_least(self) -> int:
         """A lower bound on the recording's video frames, from the MFCC frames received so far."""

@@ -41,14 +41,14 @@ def visual_window_ms(visual_window: int, fps: float = 30) -> float:
     return 1000.0 * visual_window / fps
 
 
-def audio_centres(n_frames: int, *, fps: float, mfcc_rate: float = MFCC_RATE) -> np.ndarray:
-    """``c_k = round(mfcc_rate * k / fps)`` for video frames ``k = 0 .. n_frames - 1`` (halves round up).
+def audio_centres(n_frames: int, *, fps: float, mfcc_rate: float = MFCC_RATE, first: int = 0) -> np.ndarray:
+    """``c_k = round(mfcc_rate * k / fps)`` for video frames ``k = first .. n_frames - 1`` (halves round up).
 
     Returns
     -------
-    np.ndarray [shape=(n_frames,)], int64, MFCC frame indices
+    np.ndarray [shape=(n_frames - first,)], int64, MFCC frame indices
     """
-    k = np.arange(n_frames, dtype=np.float64)
+    k = np.arange(first, n_frames, dtype=np.float64)
     return np.floor(mfcc_rate * k / fps + 0.5).astype(np.int64)
 
 

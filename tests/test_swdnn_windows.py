@@ -16,6 +16,7 @@ def test_audio_centres_round_100_times_the_frame_time():
     assert audio_centres(5, fps=30).tolist() == [0, 3, 7, 10, 13]
     # 24 fps: k=3 is 12.5 MFCC frames: halves round up
     assert audio_centres(4, fps=24).tolist() == [0, 4, 8, 13]
+    assert audio_centres(5, fps=30, first=3).tolist() == [10, 13]  # a stream's next frames
 
 
 def test_audio_window_is_c_minus_half_to_c_plus_half_minus_one_with_edges_repeated():
