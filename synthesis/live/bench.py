@@ -112,22 +112,18 @@ async def step(url: str, audio: np.ndarray, n: int, *, rate: int, seconds: float
 
 
 def matmul_gflops(n: int = 1024) -> float:
-    """Best of 3 one-thread n^3 float32 products, GFLOP/s: how much of the machine is free right now."""
+    """Best of 3 one-thread n^3 float32 products, GFLOP/s: how much of the machine is free right now
+    (:func:`synthesis.models.swdnn.matmul_flops` on one thread)."""
     import torch
+
+    from synthesis.models.swdnn import matmul_flops
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
-    a, b = torch.randn(n, n), torch.randn(n, n)
-    a @ b
-    best = min(_seconds(lambda: a @ b) for _ in range(3))
-    torch.set_num_threads(threads)
-    return 2 * n ** 3 / best / 1e9
-
-
-def _seconds(fn) -> float:
-    t = time.perf_counter()
-    fn()
-    return time.perf_counter() - t
+    try:
+        return matmul_flops(n=n) / 1e9
+    finally:
+        torch.set_num_threads(threads)
 
 
 def cmd_bench(args) -> int:
