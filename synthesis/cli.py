@@ -136,7 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, default=10, help="Baum-Welch re-estimation iterations")
     p.add_argument("--seed", type=int, default=0)
 
-    p = _cmd(sub, "predict", "synthesis.models:cmd_predict",
+    p = _cmd(sub, "predict", "synthesis.trajectories:cmd_predict",
              "predict AAM parameters at video rate from audio, with any kind of model file")
     p.add_argument("model", metavar="MODEL")
     p.add_argument("audio", metavar="AUDIO", nargs="+", help="audio file(s): any rate, mono or stereo")
@@ -179,14 +179,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="speed benchmarks, as multiples of real time and of a matrix product")
     bsub = bench.add_subparsers(dest="bench", required=True, metavar="WHAT")
-    p = _cmd(bsub, "features", "synthesis.features.extract:cmd_bench", "MFCC, AAM encode, render-and-encode speed")
+    p = _cmd(bsub, "features", "synthesis.bench.features:cmd_bench", "MFCC, AAM encode, render-and-encode speed")
     p.add_argument("corpus", metavar="CORPUS", nargs="?", default=None,
                    help="a corpus with features (default: a small one built in a temporary folder)")
     p.add_argument("--threads", type=int, default=None,
                    help="threads of the MFCC front end and the matrix product (default: OMP_NUM_THREADS, else every CPU)")
-    p = _cmd(bsub, "swdnn", "synthesis.models.swdnn:cmd_bench", "SW-DNN prediction (batched, streaming) and training speed")
+    p = _cmd(bsub, "swdnn", "synthesis.bench.swdnn:cmd_bench", "SW-DNN prediction (batched, streaming) and training speed")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's, from OMP_NUM_THREADS)")
-    p = _cmd(bsub, "live", "synthesis.live.bench:cmd_bench",
+    p = _cmd(bsub, "live", "synthesis.bench.live:cmd_bench",
              "the live server: one session's latency, and how many simultaneous sessions stay real-time")
     p.add_argument("corpus", metavar="CORPUS")
     p.add_argument("model", metavar="MODEL")
@@ -194,7 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seconds", type=float, default=10.0, help="seconds of speech each session streams per step")
     p.add_argument("--threads", type=int, default=1, help="torch threads of the server's network")
     p.add_argument("--stop-early", action="store_true", help="stop at the first count that is not real-time")
-    p = _cmd(bsub, "hmmi", "synthesis.models.hmmi.commands:cmd_bench",
+    p = _cmd(bsub, "hmmi", "synthesis.bench.hmmi:cmd_bench",
              "HMMI on a split, transcript-free and with oracle labels: MSE, correlation, iterations, speed, Figure 3")
     p.add_argument("corpus", metavar="CORPUS")
     p.add_argument("model", metavar="MODEL")

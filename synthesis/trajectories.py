@@ -115,3 +115,48 @@ def write(path: str | os.PathLike, fmt: str, params: np.ndarray, **kw) -> None:
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             f.write(data)
+
+
+def cmd_predict(args) -> int:
+    """``python -m synthesis predict MODEL AUDIO... --out OUT [--format F] [--corpus C]``: any model file's
+    parameters at video rate, written as trajectories."""
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from synthesis.corpus import read_lab
+    from synthesis.media import read_audio
+    from synthesis.models import ModelError, display_name, load_model
+
+    model = load_model(args.model)
+    fmt = getattr(args, "format", "npy")
+    aam, names = None, None
+    if getattr(args, "corpus", None):
+        from synthesis.corpus import Corpus
+        from synthesis.features.aam import AAM
+
+        corpus = Corpus(args.corpus)
+        aam = AAM.load(corpus.aam_path)
+        if aam.hash != model.aam_hash:
+            raise ModelError(f"{args.model}: trained for another AAM (hash {model.aam_hash[:12]}), "
+                             f"{corpus.aam_path} has {aam.hash[:12]}")
+        names = corpus.meta.get("landmark_names")
+    many = len(args.audio) > 1
+    out = Path(args.out)
+    if many:
+        out.mkdir(parents=True, exist_ok=True)
+    for audio_path in tqdm(args.audio, desc="predict", unit="file", disable=not many):
+        samples, rate = read_audio(audio_path)  # MediaError names the file: nothing is written
+        if args.oracle_labels is not None:
+            if model.kind != "hmmi":
+                raise ModelError(f"--oracle-labels needs an HMMI model, {args.model} is {model.kind}")
+            params = model.predict(samples, rate, phones=read_lab(args.oracle_labels))
+        else:
+            params = model.predict(samples, rate)
+        target = out / (Path(audio_path).stem + "." + fmt) if many else out
+        write(target, fmt, np.asarray(params, dtype=np.float32), fps=model.fps, aam=aam,
+                           landmark_names=names, model=display_name(model))
+        if not many:
+            extra = f", {aam.n_landmarks_} landmarks" if aam is not None and fmt != "npy" else ""
+            print(f"{target}: {params.shape[0]} frames x {params.shape[1]} AAM parameters at {model.fps} fps{extra} ({fmt})")
+    return 0

@@ -11,7 +11,8 @@ from synthesis.features.aam import AAM, aam_hash
 from synthesis.features.mfcc import mfcc, n_mfcc_frames
 from synthesis.cli import main
 from synthesis.corpus import Corpus
-from synthesis.features.extract import FeaturesError, bench, extract_features, reconstruction_report
+from synthesis.bench.features import bench
+from synthesis.features.extract import FeaturesError, extract_features, reconstruction_report
 from synthesis.media import frame_count, read_video_frames
 
 

@@ -113,7 +113,7 @@ def test_predict_command_refuses_a_too_short_file_and_writes_nothing(tmp_path, c
 
 
 def test_the_end_to_end_timing_counts_the_frames_between_two_files_and_splits_them_by_stage():
-    from synthesis.models.swdnn import predict_file_ms_per_frame
+    from synthesis.bench.swdnn import predict_file_ms_per_frame
 
     r = predict_file_ms_per_frame(untrained_model(), short_s=1.0, long_s=3.0)
     assert r["frames"] == frame_count(3.0, 30) - frame_count(1.0, 30)

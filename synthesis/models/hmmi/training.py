@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Self
 
 import numpy as np
 
@@ -12,9 +12,6 @@ from synthesis.models.hmmi.chains import chain_forward_backward, pad_segments
 from synthesis.models.hmmi.config import BROAD_CLASSES, NEG_INF, PHONE_CLASS, HMMIError
 from synthesis.models.hmmi.features import audio_vectors, frame_ranges, visual_to_feature_rate
 from synthesis.models.hmmi.gaussians import floor_covariance, gaussian_logpdf, kmeans, logsumexp
-
-if TYPE_CHECKING:
-    from synthesis.models.hmmi.model import HMMIModel
 
 
 @dataclass
@@ -33,7 +30,7 @@ class Unit:
 class Training:
     """The training half of :class:`~synthesis.models.hmmi.model.HMMIModel` (a mixin)."""
 
-    def fit(self, corpus: Corpus, *, progress: bool = True) -> "HMMIModel":
+    def fit(self, corpus: Corpus, *, progress: bool = True) -> Self:
         """Train on the corpus's training split (``mfcc.npy``, ``visual.npy``, ``phones.lab``)."""
         ids = corpus.ids("train")
         if not ids:
@@ -53,7 +50,7 @@ class Training:
                       if corpus.path(utt, "mfcc.npy").is_file()]
         return self.fit_features(utterances, fps=corpus.fps, validation=validation, progress=progress)
 
-    def fit_features(self, utterances, *, fps: float, validation=None, progress: bool = True) -> "HMMIModel":
+    def fit_features(self, utterances, *, fps: float, validation=None, progress: bool = True) -> Self:
         """Train on feature arrays.
 
         Parameters

@@ -113,10 +113,10 @@ async def step(url: str, audio: np.ndarray, n: int, *, rate: int, seconds: float
 
 def matmul_gflops(n: int = 1024) -> float:
     """Best of 3 one-thread n^3 float32 products, GFLOP/s: how much of the machine is free right now
-    (:func:`synthesis.models.swdnn.matmul_flops` on one thread)."""
+    (:func:`synthesis.bench.matmul_flops` on one thread)."""
     import torch
 
-    from synthesis.models.swdnn import matmul_flops
+    from synthesis.bench import matmul_flops
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
