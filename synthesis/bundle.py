@@ -7,8 +7,10 @@ blinks), so that only the lower face's motion differs between them.
 
 ``--catch N`` adds N catch trials (format 2): GT clips no one would take for a recording (the sound
 shifted half a second against the face, by padding and trimming samples so that both streams still
-start and end together; or the face frozen while the sound plays), answer "Synthesised", and for a
-recorded (imported) corpus also the raw recording, answer "Real". Every clip's audio-visual lag is
+start and end together; or the face frozen while the sound plays), answer "Synthesised"; and only when
+asked for (``catch_kinds`` with ``recording``, on a recorded corpus) the raw recording, answer "Real": its
+mouth is sharper than any render's, GT's included, so a participant who has seen it learns to call every
+render synthesised, which is not the paper's question (docs/study.md). Every clip's audio-visual lag is
 estimated and written to ``SET.sync.csv`` beside the zip: the sound's lag behind the clip's mouth is the
 sound's deliberate shift (a catch clip's) less the clip's mouth's lag behind the recording's
 (:func:`motion_lag`), the recording itself being in sync; an ordinary clip beyond the ITU-R BT.1359
@@ -207,11 +209,21 @@ def shift_sound(audio: np.ndarray, rate: int, seconds: float) -> np.ndarray:
     return np.concatenate([np.zeros((k, *audio.shape[1:]), audio.dtype), audio[: len(audio) - k]])
 
 
-def catch_kinds(corpus: Corpus, n: int) -> list[str]:
-    """The kinds of ``n`` catch clips: "shifted", "frozen", and for a recorded corpus "recording" too."""
-    recorded = not str(corpus.meta.get("build", {}).get("talker", "")).startswith("demo")
-    cycle = ["shifted", "recording", "frozen", "recording"] if recorded else ["shifted", "frozen"]
-    return [cycle[i % len(cycle)] for i in range(n)]
+CATCH_KINDS = ("shifted", "frozen", "recording")
+DEFAULT_CATCH_KINDS = ("shifted", "frozen")
+
+
+def catch_kinds(corpus: Corpus, n: int, kinds=DEFAULT_CATCH_KINDS) -> list[str]:
+    """The kinds of ``n`` catch clips, taken from ``kinds`` in turn ("shifted", "frozen", "recording"; the
+    recording only for a recorded corpus, which has one)."""
+    kinds = list(dict.fromkeys(kinds))
+    bad = [k for k in kinds if k not in CATCH_KINDS]
+    if bad or not kinds:
+        raise ValueError(f"--catch-kinds {','.join(kinds)}: expected some of {', '.join(CATCH_KINDS)}")
+    if "recording" in kinds and str(corpus.meta.get("build", {}).get("talker", "")).startswith("demo"):
+        raise ValueError(f"--catch-kinds recording: {corpus.root} is the demo talker's, which has no recording "
+                         "but its own render")
+    return [kinds[i % len(kinds)] for i in range(n)]
 
 
 def choose_sentences(corpus: Corpus, n: int, seed: int) -> list[str]:
@@ -250,10 +262,11 @@ def _render_job(job: tuple[str, str, str, int, str, str, bool]) -> str:
     source, audio_path, out_path, fps, root, utt, first_only = job
     audio, rate = read_audio(audio_path)
     if source.endswith(".npy"):
-        frames, landmarks = recorded_frames(Corpus(root), utt)
+        frames, landmarks, reference = recorded_frames(Corpus(root), utt)
         if first_only:
             frames, landmarks = frames[:1], landmarks[:1]
-        render_clip(_AAM, np.load(source), audio, rate, out_path, fps=fps, frames=frames, landmarks=landmarks)
+        render_clip(_AAM, np.load(source), audio, rate, out_path, fps=fps, frames=frames, landmarks=landmarks,
+                    reference=reference)
     else:
         write_mp4(out_path, read_video_frames(source), fps=fps, audio=audio, rate=rate)
     return out_path
@@ -265,7 +278,7 @@ SYNC_COLUMNS = ["clip", "sentence", "condition", "lag_ms", "sound_vs_gt_ms", "mo
 
 def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Path, *,
                 sentences: int = 20, seed: int = 0, workers: int | None = None, force: bool = False,
-                catch: int = 0, allow_offsets: bool = False) -> dict:
+                catch: int = 0, kinds: tuple[str, ...] = DEFAULT_CATCH_KINDS, allow_offsets: bool = False) -> dict:
     """Predict, check the sync, render and zip. Returns the manifest.
 
     Writes ``out`` (the zip) and ``SET.sync.csv`` beside it. A refused bundle (:class:`BundleRefused`)
@@ -284,6 +297,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
             raise ValueError(f"{path}: already exists (use --force to replace it)")
     if catch < 0:
         raise ValueError(f"--catch={catch} must be 0 or more")
+    catch_plan = catch_kinds(corpus, catch, kinds)
     models = load_models_for(corpus.aam_path, named_models, taken=(REAL_CONDITION,))
     conditions = [REAL_CONDITION, *models]
     utts = choose_sentences(corpus, sentences, seed)
@@ -330,7 +344,7 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
                 add(p, audio, rate, corpus.path(utt, "audio.wav"), f"clips/{ids[utt]}-{name}.mp4", ids[utt], name,
                     p, over=utt)
         catch_trials = []
-        for i, kind in enumerate(catch_kinds(corpus, catch)):
+        for i, kind in enumerate(catch_plan):
             utt, key = utts[i % len(utts)], f"catch-{i + 1:02d}"
             audio, rate = corpus.audio(utt)
             gt, clip, audio_path = corpus.visual(utt), f"clips/{key}.mp4", corpus.path(utt, "audio.wav")
@@ -402,7 +416,7 @@ def cmd_bundle(args) -> int:
     out = Path(args.out)
     manifest = make_bundle(Corpus(args.corpus), parse_named_models(args.model), out, sentences=args.sentences,
                            seed=args.seed, workers=args.workers, force=args.force, catch=args.catch,
-                           allow_offsets=args.allow_offsets)
+                           kinds=tuple(args.catch_kinds.split(",")), allow_offsets=args.allow_offsets)
     n = len(manifest["sentences"])
     catch = len(manifest.get("catch_trials", []))
     rows = list(csv.DictReader(open(sync_report_path(out))))

@@ -222,6 +222,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace an existing SET.zip and SET.sync.csv")
     p.add_argument("--catch", type=int, default=0, metavar="N",
                    help="add N catch trials (bundle format 2): clips whose answer is known, for excluding inattention")
+    p.add_argument("--catch-kinds", default="shifted,frozen", metavar="K,K",
+                   help="which catch clips, in turn: shifted, frozen, recording (the raw recording, answer Real: "
+                        "opt-in, since its sharper mouth teaches participants what every render lacks; docs/study.md)")
     p.add_argument("--allow-offsets", action="store_true",
                    help="write the bundle even if a clip's sound is beyond the ITU-R BT.1359 sync thresholds")
 

@@ -6,8 +6,10 @@ H.264 yuv420p + AAC, both streams from time 0, no metadata beyond what playback 
 
 A test sentence's clips are drawn over that sentence's own recorded frames (:func:`recorded_frames`),
 each at its frame's head pose: the eyes, blinks and head motion are the recording's and the same in
-every condition, so conditions differ only in the lower face. Audio with no recording of its own
-(``render`` without ``--over``, the live page) is drawn over the AAM's canvas frame.
+every condition, and the parameters (the speech motion) are added to that sentence's own reference face
+(``reference.npz``): so conditions differ only where the speech moves the face. Audio with no recording of
+its own (``render`` without ``--over``, the live page) is drawn over the AAM's canvas frame, with the
+canvas frame's reference.
 """
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from synthesis.features.aam import AAM
+from synthesis.features.aam import AAM, Reference
 from synthesis.media import frame_count, write_mp4
 
 
@@ -73,20 +75,28 @@ def _prefetch(frames, depth: int = 8):
             t.join(0.01)
 
 
-def recorded_frames(corpus, utt: str) -> tuple[np.ndarray, np.ndarray]:
-    """An utterance's recorded video frames (n, h, w, 3) uint8 and their landmarks (n, points, 2): the
-    background its clips are drawn over (video and landmarks may differ by a frame: the shorter wins)."""
+def sentence_reference(corpus, utt: str) -> Reference | None:
+    """The utterance's reference face (``reference.npz``, written by ``features``), or None where its AAM
+    models whole faces (format 3 and before) and there is none."""
+    path = corpus.path(utt, "reference.npz")
+    return Reference.load(path) if path.is_file() else None
+
+
+def recorded_frames(corpus, utt: str) -> tuple[np.ndarray, np.ndarray, Reference | None]:
+    """An utterance's recorded video frames (n, h, w, 3) uint8, their landmarks (n, points, 2) and its
+    reference: what its clips are drawn over and onto (video and landmarks may differ by a frame: the
+    shorter wins)."""
     from synthesis.media import read_video_frames
 
     video = read_video_frames(corpus.path(utt, "video.mp4"))
     landmarks = corpus.landmarks(utt)
     n = min(len(video), len(landmarks))
-    return video[:n], landmarks[:n]
+    return video[:n], landmarks[:n], sentence_reference(corpus, utt)
 
 
 def render_clip(aam: AAM, params: np.ndarray, audio: np.ndarray | None, rate: int | None, out_path: str | os.PathLike,
                 *, fps: int, name: str = "parameters", frames: np.ndarray | None = None,
-                landmarks: np.ndarray | None = None) -> int:
+                landmarks: np.ndarray | None = None, reference: Reference | None = None) -> int:
     """Render AAM parameters and mux them with ``audio`` into an MP4 (written atomically).
 
     Parameters
@@ -104,6 +114,9 @@ def render_clip(aam: AAM, params: np.ndarray, audio: np.ndarray | None, rate: in
     frames, landmarks : np.ndarray [shape=(n, h, w, 3)] and [shape=(n, points, 2)], or None
         Recorded frames to draw over, each at its own head pose (:func:`recorded_frames`); by default
         the AAM's canvas frame.
+    reference : Reference or None
+        The face the parameters' motion is added to: the sentence's own (:func:`recorded_frames`); by
+        default the canvas frame's.
 
     Returns
     -------
@@ -119,8 +132,8 @@ def render_clip(aam: AAM, params: np.ndarray, audio: np.ndarray | None, rate: in
                               f"needs {expected}")
     if frames is not None and 1 < len(frames) < len(params) - 1:  # one frame: held, for a still head
         raise RenderError(f"{name}: {len(params)} frames, but only {len(frames)} recorded frames to draw them over")
-    return write_mp4(out_path, _prefetch(aam.render_many(params, frames=frames, landmarks=landmarks)), fps=fps,
-                     audio=audio, rate=rate)
+    frames_out = aam.render_many(params, frames=frames, landmarks=landmarks, reference=reference)
+    return write_mp4(out_path, _prefetch(frames_out), fps=fps, audio=audio, rate=rate)
 
 
 def cmd_render(args) -> int:
@@ -141,13 +154,13 @@ def cmd_render(args) -> int:
     except RenderError as exc:
         raise RenderError(f"{exc} (the AAM of {corpus.aam_path})") from None
     audio, rate = read_audio(args.audio)
-    frames = landmarks = None
+    frames = landmarks = reference = None
     if args.over is not None:
         if args.over not in corpus.ids():
             raise RenderError(f"--over {args.over}: no such utterance in {corpus.root}")
-        frames, landmarks = recorded_frames(corpus, args.over)
+        frames, landmarks, reference = recorded_frames(corpus, args.over)
     n = render_clip(aam, params, audio, rate, args.out, fps=corpus.fps, name=str(path), frames=frames,
-                    landmarks=landmarks)
+                    landmarks=landmarks, reference=reference)
     print(f"{args.out}: {n} frames at {corpus.fps} fps, {len(audio) / rate:.2f} s of audio", file=sys.stderr)
     return 0
 

@@ -207,7 +207,13 @@ def test_a_format_1_file_without_mesh_margin_still_loads_with_its_hash(tmp_path)
     state = old._state()
     meta = json.loads(bytes(state["meta"]).decode())
     del meta["n_landmarks_"], meta["config"]["margin"], state["hull_"], state["canvas_frame_"], state["canvas_landmarks_"]
+    for k in ("motion_shape_mean_", "motion_texture_mean_", "canvas_reference_shape_", "canvas_reference_texture_"):
+        del state[k]
     meta["format"] = 1
+    # a format 1 model drew whole faces: y = 0 is the mean face (no reference, no mean motion)
+    old.motion_shape_mean_ = old.canvas_reference_shape_ = np.zeros_like(old.motion_shape_mean_)
+    old.motion_texture_mean_, old.canvas_reference_texture_ = np.zeros_like(old.mean_texture_), old.mean_texture_
+    old._prepare()
     state["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), np.uint8)
     h = _content_hash(state)
     with open(tmp_path / "aam.npz", "wb") as f:

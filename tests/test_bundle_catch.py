@@ -93,3 +93,16 @@ def test_a_clip_whose_face_lags_its_sound_refuses_the_bundle(tiny_features, tmp_
     make_bundle(corpus, [("LATE", LateFace(corpus))], tmp_path / "late.zip", sentences=1, allow_offsets=True,
                 force=True, workers=1)
     assert (tmp_path / "late.zip").exists()
+
+
+def test_the_raw_recording_is_a_catch_clip_only_when_asked_for(tiny_features):
+    from synthesis.bundle import catch_kinds
+    from synthesis.corpus import Corpus
+
+    corpus = Corpus(tiny_features)  # the demo talker's: it has no recording but its own render
+    assert catch_kinds(corpus, 5) == ["shifted", "frozen", "shifted", "frozen", "shifted"]
+    assert catch_kinds(corpus, 3, ("frozen",)) == ["frozen"] * 3
+    with pytest.raises(ValueError, match="--catch-kinds recording: .* demo talker's"):
+        catch_kinds(corpus, 2, ("shifted", "recording"))
+    with pytest.raises(ValueError, match="--catch-kinds shifted,blurred: expected some of shifted, frozen, recording"):
+        catch_kinds(corpus, 2, ("shifted", "blurred"))

@@ -50,6 +50,20 @@ def test_evaluate_writes_table2_the_figures_and_a_report(tiny_features, tiny_mod
     u = corpus.ids("test")[0]
     gt = corpus.visual(u)[np.flatnonzero(_speech(corpus, u))]
     assert float(rows[2]["mse"]) == pytest.approx(np.mean((gt - mean) ** 2), rel=1e-4)
+    # lmd_px: the lip points the mean motion places over the recording against the tracked ones, by hand
+    from synthesis.features.aam import AAM, Reference
+
+    aam, names = AAM.load(corpus.aam_path), corpus.meta["landmark_names"]
+    lips = [i for i, n in enumerate(names) if n.startswith(("outer_lip_", "inner_lip_"))]
+    tracked = corpus.landmarks(u)[np.flatnonzero(_speech(corpus, u))]
+    placed = aam.placed(np.repeat(mean[None], len(gt), 0).astype(np.float32), tracked,
+                        Reference.load(corpus.path(u, "reference.npz")))
+    lmd = np.mean(np.linalg.norm(placed[:, lips] - tracked[:, lips], axis=-1))
+    assert float(rows[2]["lmd_px"]) == pytest.approx(lmd, rel=1e-3) and lmd > 0.5
+    width = np.mean(np.linalg.norm(tracked[:, names.index("outer_lip_left_corner")]
+                                   - tracked[:, names.index("outer_lip_right_corner")], axis=-1))
+    assert float(rows[2]["lmd_mouth"]) == pytest.approx(lmd / width, rel=1e-3)
+    assert "lmd_px" in (tmp_path / "report.md").read_text()
 
     for name in ("figure3", "figure4", "figure5", "smoothness"):
         assert (tmp_path / f"{name}.png").stat().st_size > 5000 and (tmp_path / f"{name}.svg").exists()

@@ -30,13 +30,22 @@ def test_every_utterance_gets_mfcc_and_visual_of_the_contracted_sizes(tiny_featu
         assert np.array_equal(m, mfcc(audio, rate))
 
 
-def test_visual_rows_are_the_aam_encoding_of_each_video_frame(tiny_features):
+def test_visual_rows_are_the_aam_encoding_of_each_video_frame_from_its_sentences_reference(tiny_features):
+    from synthesis.corpus import rest_frames
+    from synthesis.features.aam import Reference
+
     c = Corpus(tiny_features)
     aam = AAM.load(c.aam_path)
+    assert aam.models_motion
     utt = c.ids("test")[0]
     video, lms, visual = read_video_frames(c.path(utt, "video.mp4")), c.landmarks(utt), c.visual(utt)
+    reference = Reference.load(c.path(utt, "reference.npz"))
     for k in (0, len(visual) // 2, min(len(video), len(lms)) - 1):
-        np.testing.assert_allclose(visual[k], aam.encode(video[k], lms[k]), rtol=1e-4, atol=1e-2)
+        np.testing.assert_allclose(visual[k], aam.encode(video[k], lms[k], reference), rtol=1e-4, atol=1e-2)
+    # the reference is the mean face of the frames at rest, so their motion averages to no motion at all
+    rest = rest_frames(c.phones(utt), len(visual), c.fps)
+    assert 0 < reference.frames == rest.sum() < len(visual)
+    np.testing.assert_allclose(visual[rest].mean(0), aam.rest_params_, atol=1e-2 * np.sqrt(aam.combined_variances_[0]))
     # the mouth moves: the parameters are not constant over the sentence
     assert visual.std(0).max() > 0.1 * np.sqrt(aam.combined_variances_[0])
 

@@ -93,9 +93,9 @@ def test_features_a_tiny_model_and_a_bundle_work_on_the_import(grid_corpus, tmp_
     model.save(tmp_path / "swdnn.pt")
     # a 2-epoch network's mouth hardly moves, so its sync cannot be estimated: the parts are what is tested
     manifest = make_bundle(corpus, [("SW-DNN", str(tmp_path / "swdnn.pt"))], tmp_path / "grid.zip",
-                           sentences=1, workers=1, catch=2)
+                           sentences=1, workers=1, catch=2, kinds=("shifted", "recording"))
     assert manifest["conditions"] == ["GT", "SW-DNN"] and len(manifest["sentences"]) == 1
-    # a recorded corpus's catch trials: the sound shifted (answer "Synthesised") and the raw recording ("Real")
+    # asked for, a recorded corpus's catch trials: the sound shifted (answer "Synthesised") and the raw recording ("Real")
     assert [c["answer"] for c in manifest["catch_trials"]] == ["Synthesised", "Real"]
     with zipfile.ZipFile(tmp_path / "grid.zip") as z:
         assert sorted(n for n in z.namelist() if n.endswith(".mp4")) == sorted(

@@ -14,6 +14,7 @@ from synthesis.corpus.format import (  # noqa: F401
     fps_to_json,
     parse_fps,
     read_lab,
+    rest_frames,
     speech_span,
     write_lab,
 )

@@ -96,6 +96,24 @@ def speech_span(phones: list[Phone]) -> tuple[float, float]:
     return speech[0].start, speech[-1].end
 
 
+REST_GUARD_S = 0.1  # s: frames this close to the speech are left out of the rest (the lips may be moving already)
+
+
+def rest_frames(phones: list[Phone], n_frames: int, fps: float) -> np.ndarray:
+    """(n_frames,) bool: the video frames at rest, whose time ``k / fps`` lies in the leading or trailing
+    silence, at least ``REST_GUARD_S`` from the speech span (nearer where that leaves none; the first and last
+    frames where the silences hold no frame at all). A sentence's reference face is taken from them."""
+    start, end = speech_span(phones)
+    t = np.arange(n_frames) / fps
+    for guard in (REST_GUARD_S, 0.0):
+        rest = (t < start - guard) | (t >= end + guard)
+        if rest.any():
+            return rest
+    rest = np.zeros(n_frames, bool)
+    rest[[0, -1]] = True
+    return rest
+
+
 class Corpus:
     """Read access to a corpus folder. Checking it is :func:`synthesis.corpus.check.check_corpus`."""
 

@@ -22,6 +22,15 @@ frames is not a face one can draw on: on a real talker it is blurred by head mot
 seam is matched and feathered: the rendered mesh takes on the frame's light (a smooth colour offset
 learnt from the mesh margin) and fades into the frame across the margin, opaque inside the landmarks'
 hull.
+**References and motion** (format 4). On a real talker most of a face's variance lies between
+sentences (the session's light, the head's turn, the skin), which no sound carries. So each sentence has
+a :class:`Reference`: its mean aligned shape and mean shape-free texture over its frames at rest (its
+leading and trailing silence), and the three PCAs are fitted to the *deviations* of every frame from its
+own sentence's reference: ``y`` is the speech motion. A face is drawn as reference + motion: over a
+sentence's recorded frames with that sentence's reference, elsewhere with the canvas frame's own
+(``canvas_reference_``), so a clip differs from the recording only where the speech moves it.
+``rest_params_`` is the ``y`` of no motion at all: the reference itself.
+
 The model is saved as ``aam.npz``; :attr:`AAM.hash` (also :func:`aam_hash` of a file) identifies its
 content, and models record it so they never render with the wrong AAM.
 """
@@ -36,11 +45,40 @@ from typing import Iterable
 
 import numpy as np
 
-FORMAT = 3  # 2: the mesh has margin points outside the landmarks' hull; 3: a real canvas frame
+FORMAT = 4  # 2: the mesh has margin points outside the landmarks' hull; 3: a real canvas frame; 4: motion from references
 
 
 class AAMError(ValueError):
     """Bad AAM input or file; the message names the value or file and what was expected."""
+
+
+@dataclass(frozen=True, eq=False)
+class Reference:
+    """What does not change with speech in one sentence: its mean over its frames at rest of the aligned
+    mesh's offsets from the reference shape ``shape`` (vertices * 2,) px and of the shape-free texture
+    ``texture`` (n_pix * 3,) RGB, taken from ``frames`` frames. Saved beside ``visual.npy`` as
+    ``reference.npz``."""
+
+    shape: np.ndarray
+    texture: np.ndarray
+    frames: int
+
+    def save(self, path: str | os.PathLike) -> None:
+        from synthesis.media import atomic_path
+
+        with atomic_path(path, suffix=".npz") as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, shape=self.shape.astype(np.float32), texture=self.texture.astype(np.float32),
+                         frames=np.int64(self.frames))
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "Reference":
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                return cls(z["shape"], z["texture"], int(z["frames"]))
+        except Exception as exc:
+            raise AAMError(f"{path}: not a sentence reference ({exc}); remake it with "
+                           "`python -m synthesis features CORPUS --force`") from exc
 
 
 @dataclass(frozen=True)
@@ -197,10 +235,12 @@ class AAM:
 
     def __init__(self, config: AAMConfig = AAMConfig()):
         self.config = config
+        self.format_ = FORMAT
 
     # ---------------------------------------------------------------------------------------- fitting
-    def fit(self, frames: Iterable[np.ndarray], landmarks: np.ndarray, *, progress=None) -> "AAM":
-        """Build the model from training frames and their landmarks.
+    def fit(self, frames: Iterable[np.ndarray], landmarks: np.ndarray, *, sentences: np.ndarray | None = None,
+            rest: np.ndarray | None = None, progress=None) -> "AAM":
+        """Build the model of the speech motion from training frames and their landmarks.
 
         Parameters
         ----------
@@ -209,6 +249,11 @@ class AAM:
             are kept (for the appearance and combined PCAs and the mean frame), so memory stays bounded.
         landmarks : np.ndarray [shape=(frames, points, 2)], px
             Every frame's landmarks; all of them enter the shape PCA.
+        sentences : np.ndarray [shape=(frames,)], int, or None
+            The sentence of each frame (its frames in one run); None: all one sentence.
+        rest : np.ndarray [shape=(frames,)], bool, or None
+            The frames at rest (outside speech) that give each sentence its :class:`Reference`; every
+            sentence needs at least one. None: all frames.
         progress : callable or None
             Called with each frame consumed (e.g. a tqdm ``update``).
         """
@@ -221,6 +266,14 @@ class AAM:
         n, p, _ = landmarks.shape
         if n < 2:
             raise AAMError(f"an AAM needs at least 2 training frames, got {n}")
+        sentences = np.zeros(n, np.int64) if sentences is None else np.unique(np.asarray(sentences), return_inverse=True)[1]
+        rest = np.ones(n, bool) if rest is None else np.asarray(rest, bool)
+        if sentences.shape != (n,) or rest.shape != (n,):
+            raise AAMError(f"sentences and rest must be ({n},), got {sentences.shape} and {rest.shape}")
+        n_sent = int(sentences.max()) + 1
+        resting = np.bincount(sentences[rest], minlength=n_sent)
+        if not resting.all():
+            raise AAMError(f"{int((resting == 0).sum())} sentence(s) have no frame at rest to take a reference from")
 
         # 1. shape: reference s0 = the Procrustes mean at the mean pose; every frame aligned onto it. The
         # mesh's shape is the landmarks plus margin points outside their hull (derived, not tracked).
@@ -233,7 +286,11 @@ class AAM:
         s0 = self._augment(s0)
         aligned = np.stack([_apply(self._augment(s), similarity(s, s0[:p])) for s in landmarks])  # (n, p + h, 2)
         d_shape = (aligned - s0).reshape(n, -1)
-        self.shape_components_, self.shape_variances_, self.shape_share_ = _pca(d_shape, cfg.shape_variance)
+        ref_shape = np.stack([d_shape[rest & (sentences == g)].mean(0) for g in range(n_sent)])  # (sentences, 2V)
+        motion = d_shape - ref_shape[sentences]  # each frame against its own sentence's reference
+        self.motion_shape_mean_ = motion.mean(0).astype(np.float32)
+        motion -= self.motion_shape_mean_
+        self.shape_components_, self.shape_variances_, self.shape_share_ = _pca(motion, cfg.shape_variance)
         self.mean_shape_ = s0.astype(np.float32)
 
         # 2. the reference frame: s0's triangulation and the pixels inside it
@@ -247,42 +304,54 @@ class AAM:
         # one nearest the mean frame (a usual head position, eyes open: a blink is far from the mean's eyes)
         candidates = set(keep[np.argsort(np.linalg.norm(d_shape[keep], axis=1))[:16]].tolist())
         canvas_candidates = {}
-        textures, frame_sum, h_w = None, None, None
+        textures, rest_sum, frame_sum, h_w = None, None, None, None
         count, kept_done = 0, []
         for i, frame in enumerate(frames):
             if i >= n:
                 raise AAMError(f"more frames than landmarks ({n})")
             if progress is not None:
                 progress(1)
-            if i not in kept_set:
-                count += 1
+            count += 1
+            if i not in kept_set and not rest[i]:
                 continue
             frame = self._check_frame(frame, h_w)
             if h_w is None:
                 h_w = frame.shape[:2]
                 self._set_reference_pixels(tri, h_w)
+            texture = self._sample(frame, self._augment(landmarks[i]))
+            if rest[i]:  # the sentences' references: sums of their shape-free textures at rest
+                if rest_sum is None:
+                    rest_sum = np.zeros((n_sent, len(texture)), np.float32)
+                rest_sum[sentences[i]] += texture
+            if i not in kept_set:
+                continue
             frame_sum = frame.astype(np.float64) if frame_sum is None else frame_sum + frame
             if i in candidates:
-                canvas_candidates[i] = frame.copy()
-            texture = self._sample(frame, self._augment(landmarks[i]))
+                canvas_candidates[i] = (frame.copy(), texture)
             if textures is None:  # (kept frames, n_pix * 3) float32, filled in place
                 textures = np.empty((len(keep), len(texture)), np.float32)
             textures[len(kept_done)] = texture
             kept_done.append(i)
-            count += 1
         if count != n:
             raise AAMError(f"got {count} frames for {n} landmark frames")
         self.mean_frame_ = np.round(frame_sum / len(keep)).astype(np.uint8)
-        canvas = min(canvas_candidates, key=lambda i: np.mean((canvas_candidates[i] - frame_sum / len(keep)) ** 2))
-        self.canvas_frame_, self.canvas_landmarks_ = canvas_candidates[canvas], landmarks[canvas].astype(np.float32)
+        canvas = min(canvas_candidates, key=lambda i: np.mean((canvas_candidates[i][0] - frame_sum / len(keep)) ** 2))
+        self.canvas_frame_, self.canvas_landmarks_ = canvas_candidates[canvas][0], landmarks[canvas].astype(np.float32)
+        # the face drawn where there is no recording: the canvas frame itself is its reference
+        self.canvas_reference_shape_ = d_shape[canvas].astype(np.float32)
+        self.canvas_reference_texture_ = canvas_candidates[canvas][1].astype(np.float32)
 
-        # 3. appearance PCA of the shape-free textures
-        self.mean_texture_ = textures.mean(0)
-        textures -= self.mean_texture_
+        # 3. appearance PCA of the shape-free textures' deviations from their sentences' references
+        rest_sum /= resting[:, None]
+        textures -= rest_sum[sentences[keep]]
+        del rest_sum
+        self.motion_texture_mean_ = textures.mean(0)
+        textures -= self.motion_texture_mean_
         self.texture_components_, self.texture_variances_, self.texture_share_ = _pca(textures, cfg.appearance_variance)
+        self.mean_texture_ = self.canvas_reference_texture_ + self.motion_texture_mean_  # y = 0 on the canvas
 
         # 4. combined PCA of [r b_s, b_a] over the kept frames
-        b_s = d_shape[keep] @ self.shape_components_.T.astype(np.float64)
+        b_s = motion[keep] @ self.shape_components_.T.astype(np.float64)
         b_a = textures @ self.texture_components_.T
         self.shape_weight_ = float(np.sqrt(self.texture_variances_.sum() / max(self.shape_variances_.sum(), 1e-12)))
         b = np.concatenate([self.shape_weight_ * b_s, b_a], axis=1)
@@ -356,7 +425,47 @@ class AAM:
         to_box = np.zeros((self.n_params, len(box), 3), np.float32)
         to_box[:, self._ref_flat] = self._y_to_texture.reshape(self.n_params, -1, 3)
         self._y_to_box = to_box.reshape(self.n_params, -1)
+        self._shape_origin = self.canvas_reference_shape_ + self.motion_shape_mean_
+        # y of no motion: the reference itself, (n_params,)
+        self.rest_params_ = -(self.motion_shape_mean_ @ self._shape_to_y + self.motion_texture_mean_ @ self._texture_to_y)
         self._hash = None
+
+    @property
+    def models_motion(self) -> bool:
+        """Whether ``y`` is the motion from a sentence's :class:`Reference` (format 4), not the whole face."""
+        return self.format_ >= 4
+
+    def _origin(self, reference: Reference | None) -> tuple[np.ndarray, np.ndarray]:
+        """(mesh offsets (vertices * 2,), texture (n_pix * 3,)) at y = 0: the reference (default the canvas
+        frame's) plus the mean motion."""
+        if reference is None:
+            return self._shape_origin, self.mean_texture_
+        if not self.models_motion:
+            raise AAMError(f"this AAM (format {self.format_}) models whole faces, not motion from sentence "
+                           "references; rebuild it with `python -m synthesis features CORPUS --force`")
+        if reference.shape.shape != self.mean_shape_.reshape(-1).shape or reference.texture.shape != self.mean_texture_.shape:
+            raise AAMError(f"a reference of {reference.shape.shape} and {reference.texture.shape} does not fit this "
+                           f"AAM ({self.mean_shape_.size} and {self.mean_texture_.size}): made with another AAM?")
+        return reference.shape + self.motion_shape_mean_, reference.texture + self.motion_texture_mean_
+
+    def reference_of(self, frames, landmarks: np.ndarray) -> Reference:
+        """The :class:`Reference` of a sentence from its frames at rest (frames, h, w, 3) and their landmarks."""
+        landmarks = np.asarray(landmarks, np.float64)
+        if len(frames) == 0 or len(frames) != len(landmarks):
+            raise AAMError(f"a reference needs frames at rest with their landmarks, got {len(frames)} frames and "
+                           f"{len(landmarks)} landmark frames")
+        d_shape, textures = self._shape_free(frames, landmarks)
+        return Reference(d_shape.mean(0).astype(np.float32), textures.mean(0).astype(np.float32), len(frames))
+
+    def _shape_free(self, frames, landmarks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(aligned mesh offsets from the reference shape (frames, vertices * 2), shape-free textures (frames, n_pix * 3))."""
+        if landmarks.ndim != 3 or landmarks.shape[1:] != (self.n_landmarks_, 2):
+            raise AAMError(f"landmarks must be (frames, {self.n_landmarks_}, 2), got {landmarks.shape}")
+        full = self._augment(landmarks)
+        d_shape = np.stack([(_apply(m, self.align(lm)) - self.mean_shape_).reshape(-1) for lm, m in zip(landmarks, full)])
+        textures = np.stack([self._sample(self._check_frame(f, self.frame_size), m.astype(np.float32))
+                             for f, m in zip(frames, full)])
+        return d_shape.astype(np.float32), textures
 
     # --------------------------------------------------------------------------------------- encoding
     @property
@@ -376,8 +485,8 @@ class AAM:
             raise AAMError(f"landmarks must be ({self.n_landmarks_}, 2), got {landmarks.shape}")
         return similarity(landmarks, self.mean_shape_[: self.n_landmarks_].astype(np.float64))
 
-    def encode(self, frame: np.ndarray, landmarks: np.ndarray) -> np.ndarray:
-        """The AAM parameters of one frame.
+    def encode(self, frame: np.ndarray, landmarks: np.ndarray, reference: Reference | None = None) -> np.ndarray:
+        """The AAM parameters of one frame (its motion from ``reference``, by default the canvas frame's).
 
         Parameters
         ----------
@@ -388,25 +497,32 @@ class AAM:
         -------
         y : np.ndarray [shape=(n_params,)], float32
         """
-        return self.encode_many([frame], np.asarray(landmarks)[None])[0]
+        return self.encode_many([frame], np.asarray(landmarks)[None], reference)[0]
 
-    def encode_many(self, frames, landmarks: np.ndarray) -> np.ndarray:
-        """The AAM parameters of a sequence of frames (frames, h, w, 3) with landmarks (frames, points, 2): (frames, n_params)."""
+    def encode_many(self, frames, landmarks: np.ndarray, reference: Reference | None = None) -> np.ndarray:
+        """The AAM parameters of a sequence of frames (frames, h, w, 3) with landmarks (frames, points, 2):
+        (frames, n_params), their motion from ``reference`` (a sentence's; by default the canvas frame's)."""
         landmarks = np.asarray(landmarks, np.float64)
-        if landmarks.ndim != 3 or landmarks.shape[1:] != (self.n_landmarks_, 2):
-            raise AAMError(f"landmarks must be (frames, {self.n_landmarks_}, 2), got {landmarks.shape}")
         if len(frames) != len(landmarks):
             raise AAMError(f"{len(frames)} frames but {len(landmarks)} landmark frames")
-        full = self._augment(landmarks)
-        d_shape = np.stack([(_apply(m, self.align(lm)) - self.mean_shape_).reshape(-1) for lm, m in zip(landmarks, full)])
-        textures = np.stack([self._sample(self._check_frame(f, self.frame_size), m.astype(np.float32))
-                             for f, m in zip(frames, full)])
-        textures -= self.mean_texture_
-        return (d_shape.astype(np.float32) @ self._shape_to_y + textures @ self._texture_to_y).astype(np.float32)
+        d_shape, textures = self._shape_free(frames, landmarks)
+        shape0, texture0 = self._origin(reference)
+        d_shape -= shape0
+        textures -= texture0
+        return (d_shape @ self._shape_to_y + textures @ self._texture_to_y).astype(np.float32)
 
-    def shape(self, y: np.ndarray) -> np.ndarray:
+    def shape(self, y: np.ndarray, reference: Reference | None = None) -> np.ndarray:
         """Landmarks of ``y`` at the mean pose: (n_params,) -> (points, 2) px, or (frames, n_params) -> (frames, points, 2)."""
-        return self._mesh_shape(y)[..., : self.n_landmarks_, :]
+        return self._mesh_shape(y, reference)[..., : self.n_landmarks_, :]
+
+    def placed(self, y: np.ndarray, landmarks: np.ndarray, reference: Reference | None = None) -> np.ndarray:
+        """The landmarks of (frames, n_params) ``y`` placed at the head pose of the recorded ``landmarks``
+        (frames, points, 2) px, as :meth:`render_many` draws them over those frames: (frames, points, 2) px."""
+        landmarks = np.asarray(landmarks, np.float64)
+        shapes = self.shape(y, reference).astype(np.float64)
+        if shapes.ndim != 3 or landmarks.shape != shapes.shape:
+            raise AAMError(f"parameters {np.shape(y)} and recorded landmarks {landmarks.shape} do not match")
+        return np.stack([_apply(s, _invert(self.align(lm))) for s, lm in zip(shapes, landmarks)]).astype(np.float32)
 
     def drawing_model(self) -> dict[str, np.ndarray]:
         """The linear maps :meth:`render` applies, for a renderer elsewhere (the live page's WebGL).
@@ -423,22 +539,24 @@ class AAM:
         scale, rot, t = _invert(self.align(self.canvas_landmarks_))  # reference -> canvas frame
         basis = self._y_to_shape.reshape(self.n_params, -1, 2)
         return {"mesh_ref": self.mean_shape_,  # the same vertices at the mean pose: where the box images lie
-                "mesh_mean": _apply(self.mean_shape_.astype(np.float64), (scale, rot, t)).astype(np.float32),
+                "mesh_mean": _apply(self._mesh_shape(np.zeros(self.n_params, np.float32)).astype(np.float64),
+                                    (scale, rot, t)).astype(np.float32),
                 "mesh_basis": (scale * basis.astype(np.float64) @ rot.T).astype(np.float32),
                 "triangles": self.triangles_, "box": np.array(self._ref_box),
                 "box_mean": self._box_mean.reshape(y1 - y0, x1 - x0, 3),
                 "box_basis": self._y_to_box.reshape(self.n_params, y1 - y0, x1 - x0, 3),
                 "background": self.canvas_frame_}
 
-    def _mesh_shape(self, y: np.ndarray) -> np.ndarray:
+    def _mesh_shape(self, y: np.ndarray, reference: Reference | None = None) -> np.ndarray:
         """The mesh vertices of ``y`` (landmarks, then the margin points): (..., points + hull, 2) px."""
         y = self._check_params(y)
-        return (self.mean_shape_.reshape(-1) + y @ self._y_to_shape).reshape(y.shape[:-1] + self.mean_shape_.shape)
+        shape0 = self.mean_shape_.reshape(-1) + self._origin(reference)[0]
+        return (shape0 + y @ self._y_to_shape).reshape(y.shape[:-1] + self.mean_shape_.shape)
 
-    def texture(self, y: np.ndarray) -> np.ndarray:
+    def texture(self, y: np.ndarray, reference: Reference | None = None) -> np.ndarray:
         """Shape-free texture of ``y``: (..., n_params) -> (..., n_pix * 3) RGB float32."""
         y = self._check_params(y)
-        return self.mean_texture_ + y @ self._y_to_texture
+        return self._origin(reference)[1] + y @ self._y_to_texture
 
     def _check_params(self, y) -> np.ndarray:
         y = np.asarray(y, dtype=np.float32)
@@ -450,11 +568,12 @@ class AAM:
 
     # -------------------------------------------------------------------------------------- rendering
     def render(self, y: np.ndarray, *, frame: np.ndarray | None = None,
-               landmarks: np.ndarray | None = None) -> np.ndarray:
+               landmarks: np.ndarray | None = None, reference: Reference | None = None) -> np.ndarray:
         """Draw one parameter vector (n_params,) over a real frame: (h, w, 3) uint8 RGB.
 
         ``frame`` (h, w, 3) uint8 with its ``landmarks`` (points, 2) px: the synthesised lower face is
-        placed by that frame's head pose and blended into it; by default the canvas frame.
+        placed by that frame's head pose and blended into it; by default the canvas frame. ``reference``:
+        the sentence's (:meth:`render_many`).
         """
         y = self._check_params(y)
         if y.ndim != 1:
@@ -462,9 +581,11 @@ class AAM:
         if (frame is None) != (landmarks is None):
             raise AAMError("render needs a frame and its landmarks together")
         frames = None if frame is None else [frame]
-        return next(self.render_many(y[None], frames=frames, landmarks=None if landmarks is None else [landmarks]))
+        return next(self.render_many(y[None], frames=frames, landmarks=None if landmarks is None else [landmarks],
+                                     reference=reference))
 
-    def render_many(self, params: np.ndarray, *, frames=None, landmarks=None, chunk: int = 64):
+    def render_many(self, params: np.ndarray, *, frames=None, landmarks=None, reference: Reference | None = None,
+                    chunk: int = 64):
         """Yield the (h, w, 3) uint8 frames of (frames, n_params) parameters; textures made in batches.
 
         Parameters
@@ -476,6 +597,9 @@ class AAM:
             recording's and the same for every set of parameters. None: the canvas frame, for every k.
         landmarks : np.ndarray [shape=(len(frames), points, 2)], px, or None
             The landmarks of ``frames`` (they give each frame's pose).
+        reference : Reference or None
+            What the motion ``params`` is drawn onto: the sentence's own reference over its recorded frames;
+            by default the canvas frame's.
         """
         params = self._check_params(params)
         if params.ndim != 2:
@@ -489,9 +613,10 @@ class AAM:
             raise AAMError(f"{len(frames)} frames need landmarks of shape ({len(frames)}, {self.n_landmarks_}, 2), "
                            f"got {landmarks.shape}")
         poses = {}
+        box0 = self._box_origin(reference)
         for start in range(0, len(params), chunk):
             y = params[start : start + chunk]
-            for k, (tex_img, shp) in enumerate(zip(self._box_images(y), self._mesh_shape(y)), start):
+            for k, (tex_img, shp) in enumerate(zip(self._box_images(y, box0), self._mesh_shape(y, reference)), start):
                 j = min(k, len(frames) - 1)
                 if j not in poses:
                     poses = {j: _invert(self.align(landmarks[j]))}  # frame <- reference
@@ -515,10 +640,18 @@ class AAM:
         flat[:, self._ref_flat] = np.clip(textures.reshape(len(textures), -1, 3) + 0.5, 0, 255).astype(np.uint8)
         return imgs
 
-    def _box_images(self, y: np.ndarray) -> np.ndarray:
+    def _box_origin(self, reference: Reference | None) -> np.ndarray:
+        """The reference box's image at y = 0 (box h * box w * 3,): :meth:`_origin`'s texture, the mean frame around it."""
+        if reference is None:
+            return self._box_mean
+        box = self._box_mean.reshape(-1, 3).copy()
+        box[self._ref_flat] = self._origin(reference)[1].reshape(-1, 3)
+        return box.reshape(-1)
+
+    def _box_images(self, y: np.ndarray, box0: np.ndarray) -> np.ndarray:
         """:meth:`_texture_images` of :meth:`texture` (k, n_params) in one product, no scatter (for clips)."""
         rx0, ry0, rx1, ry1 = self._ref_box
-        out = self._box_mean + y @ self._y_to_box  # (k, box h * box w * 3)
+        out = box0 + y @ self._y_to_box  # (k, box h * box w * 3)
         out += 0.5
         np.clip(out, 0, 255, out=out)
         return out.astype(np.uint8).reshape(len(y), ry1 - ry0, rx1 - rx0, 3)
@@ -578,10 +711,18 @@ class AAM:
         dist = cv2.distanceTransform(np.pad(inside, 1), cv2.DIST_L2, 3)[1:-1, 1:-1]  # px to the nearest outside pixel
         band = ((dist > 0) & (dist <= margin)).astype(np.float32)
         diff = np.clip(background.astype(np.float32) - warped, -self.SEAM_CLIP, self.SEAM_CLIP) * band[..., None]
+        # The correction is smooth (sigma of a third of the face's radius), so it is computed at 1/f of the
+        # resolution and scaled back up: the two blurs cost f**2 less, and it differs by well under a grey level.
         sigma = 0.35 * radius
-        num = cv2.GaussianBlur(diff, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
-        den = cv2.GaussianBlur(band, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
-        matched = warped + num / np.maximum(den, 1e-6)[..., None]
+        f = max(1, min(4, int(sigma / 3)))
+        h, w = band.shape
+        small = (max(1, -(-w // f)), max(1, -(-h // f)))
+        num = cv2.GaussianBlur(cv2.resize(diff, small, interpolation=cv2.INTER_AREA), (0, 0), sigma / f,
+                               borderType=cv2.BORDER_CONSTANT)
+        den = cv2.GaussianBlur(cv2.resize(band, small, interpolation=cv2.INTER_AREA), (0, 0), sigma / f,
+                               borderType=cv2.BORDER_CONSTANT)
+        correction = num / np.maximum(den, 1e-6)[..., None]
+        matched = warped + (correction if f == 1 else cv2.resize(correction, (w, h), interpolation=cv2.INTER_LINEAR))
         t = np.clip((dist - 0.5) / margin, 0, 1)
         return matched, t * t * (3 - 2 * t)  # smoothstep: no visible kink where the fade begins or ends
 
@@ -610,18 +751,20 @@ class AAM:
             mask[y0 : y0 + ids.shape[0], x0 : x0 + ids.shape[1]] = ids > 0
         return mask
 
-    def reconstruct(self, frame: np.ndarray, landmarks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def reconstruct(self, frame: np.ndarray, landmarks: np.ndarray,
+                    reference: Reference | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The model's reconstruction of a frame at its own pose, drawn opaque over the mean frame (what PSNR
         inside the mesh measures, with no help from the frame's own pixels): (image (h, w, 3) uint8, landmarks
-        (points, 2) px)."""
-        y = self.encode(frame, landmarks)
-        mesh = _apply(self._mesh_shape(y).astype(np.float64), _invert(self.align(landmarks)))
-        return self.paint(self.texture(y), mesh), mesh[: self.n_landmarks_].astype(np.float32)
+        (points, 2) px). ``reference``: the frame's sentence's."""
+        y = self.encode(frame, landmarks, reference)
+        mesh = _apply(self._mesh_shape(y, reference).astype(np.float64), _invert(self.align(landmarks)))
+        return self.paint(self.texture(y, reference), mesh), mesh[: self.n_landmarks_].astype(np.float32)
 
     # ------------------------------------------------------------------------------------------ files
     _ARRAYS = ("mean_shape_", "hull_", "shape_components_", "shape_variances_", "triangles_", "pixels_", "pixel_vertices_",
                "barycentric_", "mean_texture_", "texture_components_", "texture_variances_",
-               "combined_components_", "combined_variances_", "mean_frame_", "canvas_frame_", "canvas_landmarks_")
+               "combined_components_", "combined_variances_", "mean_frame_", "canvas_frame_", "canvas_landmarks_",
+               "motion_shape_mean_", "motion_texture_mean_", "canvas_reference_shape_", "canvas_reference_texture_")
     _SCALARS = ("n_landmarks_", "shape_weight_", "shape_share_", "texture_share_", "combined_share_")
 
     def _state(self) -> dict[str, np.ndarray]:
@@ -671,6 +814,11 @@ class AAM:
         if meta.get("format") in (1, 2):  # before the canvas frame: the mean frame at the mean pose
             state["canvas_frame_"] = state["mean_frame_"]
             state["canvas_landmarks_"] = state["mean_shape_"][: meta["n_landmarks_"]]
+        if meta.get("format") in (1, 2, 3):  # whole faces, no references: y = 0 is the mean face, as it was
+            state["motion_shape_mean_"] = np.zeros(state["mean_shape_"].size, np.float32)
+            state["motion_texture_mean_"] = np.zeros_like(state["mean_texture_"])
+            state["canvas_reference_shape_"] = state["motion_shape_mean_"]
+            state["canvas_reference_texture_"] = state["mean_texture_"] - state["motion_texture_mean_"]
         elif meta.get("format") != FORMAT:
             raise AAMError(f"{path}: AAM format {meta.get('format')} is not {FORMAT}; rebuild it with "
                            f"`python -m synthesis features CORPUS --force`")
@@ -680,6 +828,7 @@ class AAM:
                 setattr(aam, k, state[k])
             for k in cls._SCALARS:
                 setattr(aam, k, meta[k])
+            aam.format_ = meta["format"]
         except (KeyError, TypeError) as exc:
             raise AAMError(f"{path}: not a complete AAM file (no {exc})") from exc
         aam._prepare()
@@ -687,7 +836,7 @@ class AAM:
         return aam
 
     def summary(self) -> str:
-        return (f"AAM: {self.n_params} parameters keeping {100 * self.combined_share_:.2f}% of the combined variance; "
+        return (f"AAM: {self.n_params} parameters{' of the speech motion' if self.models_motion else ''} keeping {100 * self.combined_share_:.2f}% of the combined variance; "
                 f"shape {len(self.shape_components_)} modes ({100 * self.shape_share_:.2f}%), appearance "
                 f"{len(self.texture_components_)} modes ({100 * self.texture_share_:.2f}%) over "
                 f"{len(self.pixels_)} pixels, {len(self.triangles_)} triangles")

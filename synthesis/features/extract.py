@@ -2,8 +2,10 @@
 
 Writes, for every utterance of the corpus, ``mfcc.npy`` ((n_mfcc_frames(duration), 40) float32 at
 100 Hz: all 40 cepstra of the default :class:`~synthesis.features.mfcc.FrontEnd`) and ``visual.npy``
-((frame_count(duration, fps), n_params) float32: the AAM parameters of each video frame), and
-``aam.npz`` at the root, built from the training split only. ``features.json`` at the root records the
+((frame_count(duration, fps), n_params) float32: the AAM parameters of each video frame, the speech
+motion from the utterance's own reference face) with that reference, ``reference.npz`` (its mean shape
+and shape-free texture over the frames at rest: :func:`synthesis.corpus.rest_frames`), and ``aam.npz``
+at the root, built from the training split only. ``features.json`` at the root records the
 AAM hash and front-end settings the per-utterance files were made with: a second run skips what is
 done (every file is written atomically, so an interrupted run resumes), and a rebuilt AAM or changed
 front end redoes every file.
@@ -20,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from synthesis.features.aam import AAM, AAMConfig
+from synthesis.features.aam import AAM, AAMConfig, Reference
 from synthesis.features.mfcc import FrontEnd, mfcc
-from synthesis.corpus import Corpus
+from synthesis.corpus import Corpus, rest_frames
 from synthesis.media import atomic_path, frame_count, read_video_frames
 from synthesis.workers import stop_on_sigterm, worker_results
 
@@ -54,16 +56,17 @@ def refuse_broken_corpus(root: Path) -> None:
 
 
 def fit_aam(corpus: Corpus, config: AAMConfig = AAMConfig(), *, progress: bool = True) -> AAM:
-    """Build the AAM from the training split's frames and landmarks (all landmarks; ``config.max_frames`` frames)."""
+    """Build the AAM of the speech motion from the training split's frames and landmarks (all landmarks;
+    ``config.max_frames`` frames, and every frame at rest for the sentences' references)."""
     from tqdm import tqdm
 
     train = corpus.ids("train")
     if not train:
         raise FeaturesError(f"{corpus.root}: the training split is empty")
-    landmarks = []
-    for utt in train:
-        landmarks.append(corpus.landmarks(utt))
+    landmarks = [corpus.landmarks(utt) for utt in train]
     lengths = [len(lm) for lm in landmarks]
+    rest = np.concatenate([rest_frames(corpus.phones(utt), n, corpus.fps) for utt, n in zip(train, lengths)])
+    sentences = np.repeat(np.arange(len(train)), lengths)
 
     def frames():
         for utt, n in zip(train, lengths):
@@ -74,12 +77,20 @@ def fit_aam(corpus: Corpus, config: AAMConfig = AAMConfig(), *, progress: bool =
 
     with tqdm(total=sum(lengths), unit="frame", desc="AAM from the training split", disable=not progress,
               file=sys.stderr) as bar:
-        aam = AAM(config).fit(frames(), np.concatenate(landmarks), progress=bar.update)
+        aam = AAM(config).fit(frames(), np.concatenate(landmarks), sentences=sentences, rest=rest, progress=bar.update)
     return aam
 
 
-def utterance_features(corpus: Corpus, utt: str, aam: AAM, frontend: FrontEnd) -> tuple[np.ndarray, np.ndarray]:
-    """(mfcc (n_mfcc_frames, n_ceps), visual (frame_count(duration, fps), n_params)) of one utterance, float32.
+def utterance_reference(aam: AAM, phones, video: np.ndarray, landmarks: np.ndarray, fps: float) -> Reference:
+    """The utterance's reference face, from its frames at rest (:func:`synthesis.corpus.rest_frames`)."""
+    rest = rest_frames(phones, len(landmarks), fps)
+    return aam.reference_of(video[rest], landmarks[rest])
+
+
+def utterance_features(corpus: Corpus, utt: str, aam: AAM,
+                       frontend: FrontEnd) -> tuple[np.ndarray, np.ndarray, Reference | None]:
+    """(mfcc (n_mfcc_frames, n_ceps), visual (frame_count(duration, fps), n_params), reference) of one
+    utterance, float32; the reference is None for an AAM of whole faces (format 3 and before).
 
     Video and landmarks may differ from the audio's frame count by one frame (corpus check allows it):
     the last frame is repeated or dropped so ``visual`` has exactly the count the models are held to.
@@ -90,9 +101,11 @@ def utterance_features(corpus: Corpus, utt: str, aam: AAM, frontend: FrontEnd) -
     video = read_video_frames(corpus.path(utt, "video.mp4"))
     lms = corpus.landmarks(utt)
     m = min(len(video), len(lms))
-    visual = aam.encode_many(video[:m], lms[:m])
+    video, lms = video[:m], lms[:m]
+    reference = utterance_reference(aam, corpus.phones(utt), video, lms, corpus.fps) if aam.models_motion else None
+    visual = aam.encode_many(video, lms, reference)
     visual = visual[np.minimum(np.arange(n), m - 1)]
-    return ceps, visual.astype(np.float32)
+    return ceps, visual.astype(np.float32), reference
 
 
 def _save(path: Path, array: np.ndarray) -> None:
@@ -111,8 +124,10 @@ def _init_worker(root: str, aam_path: str, frontend: dict) -> None:
 
 def _one(utt: str) -> str:
     c = _WORKER["corpus"]
-    ceps, visual = utterance_features(c, utt, _WORKER["aam"], _WORKER["frontend"])
+    ceps, visual, reference = utterance_features(c, utt, _WORKER["aam"], _WORKER["frontend"])
     _save(c.path(utt, "mfcc.npy"), ceps)
+    if reference is not None:  # before visual.npy, which a resumed run takes as the sign that both are done
+        reference.save(c.path(utt, "reference.npz"))
     _save(c.path(utt, "visual.npy"), visual)
     return utt
 
@@ -157,7 +172,7 @@ def extract_features(root, *, workers: int | None = None, force: bool = False, p
                 bar.update(1)
     finally:
         bar.close()
-    print(f"{root}: mfcc.npy and visual.npy for {len(utts)} utterances ({len(utts) - len(todo)} were done)",
+    print(f"{root}: mfcc.npy, visual.npy and reference.npz for {len(utts)} utterances ({len(utts) - len(todo)} were done)",
           file=sys.stderr)
     return aam
 
@@ -176,7 +191,8 @@ def cmd_features(args) -> int:
 
 # ------------------------------------------------------------------------------------------- evaluation
 def reconstruction_report(corpus: Corpus, aam: AAM, *, split: str = "test", max_frames: int = 600) -> dict:
-    """PSNR of ``render(encode(frame))`` inside the face mesh and landmark RMSE on ``split`` frames.
+    """PSNR of ``render(encode(frame))`` inside the face mesh and landmark RMSE on ``split`` frames, each
+    frame against its own sentence's reference.
 
     Frames are taken evenly from the split's utterances, at most ``max_frames``.
     """
@@ -191,8 +207,10 @@ def reconstruction_report(corpus: Corpus, aam: AAM, *, split: str = "test", max_
         video = read_video_frames(corpus.path(utt, "video.mp4"))
         lms = corpus.landmarks(utt)
         m = min(len(video), len(lms))
+        video, lms = video[:m], lms[:m]
+        reference = utterance_reference(aam, corpus.phones(utt), video, lms, corpus.fps) if aam.models_motion else None
         for k in np.unique(np.linspace(0, m - 1, min(m, per_utt)).round().astype(int)):
-            image, shape = aam.reconstruct(video[k], lms[k])
+            image, shape = aam.reconstruct(video[k], lms[k], reference)
             psnrs.append(psnr(image, video[k], aam.mesh_mask(lms[k])))
             rmses.append(float(np.sqrt(((shape - lms[k]) ** 2).sum(1).mean())))
     psnrs, rmses = np.array(psnrs), np.array(rmses)

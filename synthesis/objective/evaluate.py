@@ -2,7 +2,10 @@
 
 Everything is measured over the test split's speech frames (video frames from the start of the first
 to the end of the last non-``sil`` phone), in raw AAM parameter units, as in the paper ("error was
-computed in 47 dimensional visual feature space"). Models are read through the shared interface of
+computed in 47 dimensional visual feature space"), and in pixels, which mean the same in every AAM: the
+lip landmark distance ``lmd_px`` between the lip points a condition's parameters place over the
+recording (:meth:`~synthesis.features.aam.AAM.placed`) and the tracked ones, and ``lmd_mouth``, the same
+per mean mouth width. Models are read through the shared interface of
 :mod:`synthesis.models` only, so any model kind drops in.
 """
 from __future__ import annotations
@@ -26,6 +29,7 @@ from synthesis.media import atomic_path
 PAPER_TABLE2 = {"SW-DNN": {"mse": 59.2, "cc": 0.83}, "HMMI": {"mse": 88.9, "cc": 0.74}}
 MEAN_BASELINE = "training mean"
 FRAMEWISE = "frame-wise DNN"  # the baseline of --framewise: a DNN with a visual window of 1
+LIP_PREFIXES = ("outer_lip_", "inner_lip_")  # the landmarks lmd_px is measured on
 LONG_PHONE_S = 0.330  # Figure 5 labels the phones longer than this
 
 
@@ -84,6 +88,17 @@ def change_error(pred: np.ndarray, gt: np.ndarray) -> float:
     return float(np.mean(np.abs(np.diff(pred, axis=0) - np.diff(gt, axis=0))))
 
 
+def lip_distance(pred: np.ndarray, tracked: np.ndarray) -> float:
+    """Mean Euclidean distance, px, between predicted and tracked points (frames, points, 2)."""
+    return float(np.mean(np.linalg.norm(pred - tracked, axis=-1)))
+
+
+def mouth_width(tracked: np.ndarray, names: list[str]) -> float:
+    """Mean distance, px, between the outer lip corners of (frames, points, 2) tracked landmarks."""
+    a, b = names.index("outer_lip_left_corner"), names.index("outer_lip_right_corner")
+    return float(np.mean(np.linalg.norm(tracked[:, a] - tracked[:, b], axis=-1)))
+
+
 def mean_se(values) -> tuple[float, float]:
     """Mean and standard error (sample standard deviation / sqrt(n)) of finite values."""
     v = np.asarray([x for x in values if np.isfinite(x)], dtype=np.float64)
@@ -113,6 +128,8 @@ class Sentence:
     gt: np.ndarray  # (frames, dims), raw AAM units
     speech: np.ndarray  # speech frame indices
     preds: dict[str, np.ndarray] = field(default_factory=dict)  # condition -> (frames, dims)
+    landmarks: np.ndarray | None = None  # (frames, points, 2) px: the recording's tracked points
+    reference: object = None  # the sentence's AAM Reference (None: an AAM of whole faces)
 
 
 def training_mean(corpus: Corpus) -> np.ndarray:
@@ -130,12 +147,17 @@ def predict_test_split(corpus: Corpus, models: dict[str, object], cache: Path) -
     """Ground truth and every model's prediction for each test sentence; predictions cached as .npy."""
     from tqdm import tqdm
 
+    from synthesis.render import sentence_reference
+
     sentences = []
     ids = corpus.ids("test")
     for utt in ids:
         gt = corpus.visual(utt).astype(np.float64)
         phones = corpus.phones(utt)
-        sentences.append(Sentence(utt, phones, gt, speech_frames(phones, len(gt), corpus.fps)))
+        lm = corpus.landmarks(utt)
+        lm = lm[np.minimum(np.arange(len(gt)), len(lm) - 1)]  # video and landmarks may be a frame short
+        sentences.append(Sentence(utt, phones, gt, speech_frames(phones, len(gt), corpus.fps), landmarks=lm,
+                                  reference=sentence_reference(corpus, utt)))
     for name, model in models.items():
         folder = cache / _safe(name)
         folder.mkdir(parents=True, exist_ok=True)
@@ -157,11 +179,25 @@ def _safe(name: str) -> str:
 
 
 # ------------------------------------------------------------------------------------------ Table 2
-def table2(sentences: list[Sentence], conditions: list[str]) -> list[dict]:
+def lip_distances(sentences: list[Sentence], name: str, aam, names: list[str]) -> tuple[list[float], list[float]]:
+    """Per sentence: (lmd_px, lmd_mouth) of condition ``name`` over its speech frames."""
+    lips = [i for i, n in enumerate(names) if n.startswith(LIP_PREFIXES)]
+    px, mouth = [], []
+    for s in sentences:
+        k = s.speech
+        pred = aam.placed(s.preds[name][k].astype(np.float32), s.landmarks[k], s.reference)[:, lips]
+        px.append(lip_distance(pred, s.landmarks[k][:, lips]))
+        mouth.append(px[-1] / mouth_width(s.landmarks[k], names))
+    return px, mouth
+
+
+def table2(sentences: list[Sentence], conditions: list[str], aam=None, names: list[str] | None = None) -> list[dict]:
+    """One row per condition; ``lmd_px``/``lmd_mouth`` with the corpus's ``aam`` and landmark ``names``."""
     rows = []
     for name in conditions:
         mse = [sentence_mse(s.preds[name][s.speech], s.gt[s.speech]) for s in sentences]
         cc = [sentence_correlation(s.preds[name][s.speech], s.gt[s.speech]) for s in sentences]
+        px, mouth = lip_distances(sentences, name, aam, names) if aam is not None else ([np.nan], [np.nan])
         pred_all = np.concatenate([s.preds[name][s.speech] for s in sentences])
         gt_all = np.concatenate([s.gt[s.speech] for s in sentences])
         m, m_se = mean_se(mse)
@@ -169,25 +205,30 @@ def table2(sentences: list[Sentence], conditions: list[str]) -> list[dict]:
         paper = PAPER_TABLE2.get(name, {})
         rows.append({"condition": name, "sentences": len(sentences), "mse": m, "mse_se": m_se,
                      "cc": c, "cc_se": c_se, "cc_flat": flat_correlation(pred_all, gt_all),
+                     "lmd_px": mean_se(px)[0], "lmd_px_se": mean_se(px)[1],
+                     "lmd_mouth": mean_se(mouth)[0], "lmd_mouth_se": mean_se(mouth)[1],
                      "delta": float(np.mean([mean_abs_delta(s.preds[name][s.speech]) for s in sentences])),
                      "change_error": float(np.mean([change_error(s.preds[name][s.speech], s.gt[s.speech])
                                                     for s in sentences])),
                      "paper_mse": paper.get("mse", ""), "paper_cc": paper.get("cc", ""),
-                     "_per_sentence_mse": mse})
+                     "_per_sentence_mse": mse, "_per_sentence_lmd_px": px})
     return rows
 
 
-def significance(rows: list[dict], anova_conditions: list[str]) -> dict:
-    """One-way ANOVA over the per-sentence MSE of the models, and Holm-corrected paired t-tests."""
+def significance(rows: list[dict], anova_conditions: list[str], measure: str = "mse") -> dict:
+    """One-way ANOVA over the per-sentence ``measure`` (``mse`` or ``lmd_px``) of the models, and
+    Holm-corrected paired t-tests between every two conditions."""
     from scipy import stats
 
-    per = {r["condition"]: np.asarray(r["_per_sentence_mse"]) for r in rows}
+    per = {r["condition"]: np.asarray(r[f"_per_sentence_{measure}"]) for r in rows}
+    if any(not np.isfinite(v).all() for v in per.values()):
+        return {"anova": None, "pairs": []}
     out: dict = {"anova": None, "pairs": []}
     groups = [per[c] for c in anova_conditions if c in per]
     if len(groups) >= 2 and all(len(g) >= 2 for g in groups):
         f, p = stats.f_oneway(*groups)
         dof = (len(groups) - 1, sum(len(g) for g in groups) - len(groups))
-        out["anova"] = {"conditions": anova_conditions, "F": float(f), "p": float(p), "df": dof}
+        out["anova"] = {"conditions": anova_conditions, "F": float(f), "p": float(p), "df": dof, "measure": measure}
     pairs = list(itertools.combinations(per, 2))
     if pairs and all(len(per[a]) >= 2 for a in per):
         tests = [stats.ttest_rel(per[a], per[b]) for a, b in pairs]
@@ -349,11 +390,12 @@ def side_by_side(corpus: Corpus, s: Sentence, conditions: list[str], out_path: P
 
     aam = AAM.load(corpus.aam_path)
     audio, rate = corpus.audio(s.utt)
-    video, landmarks = recorded_frames(corpus, s.utt)  # every panel over the sentence's own frames
+    video, landmarks, reference = recorded_frames(corpus, s.utt)  # every panel over the sentence's own frames
     panels = [("GT", s.gt)] + [(c, s.preds[c]) for c in conditions]
 
     def frames():
-        streams = [aam.render_many(params.astype(np.float32), frames=video, landmarks=landmarks) for _, params in panels]
+        streams = [aam.render_many(params.astype(np.float32), frames=video, landmarks=landmarks, reference=reference)
+                   for _, params in panels]
         for row in zip(*streams):
             row = [np.ascontiguousarray(img) for img in row]
             for img, (label, _) in zip(row, panels):
@@ -371,8 +413,8 @@ def _fmt(x, digits=2) -> str:
     return "n/a" if x is None or not np.isfinite(x) else f"{x:.{digits}f}"
 
 
-TABLE2_COLUMNS = ["condition", "sentences", "mse", "mse_se", "cc", "cc_se", "cc_flat", "delta", "change_error",
-                  "paper_mse", "paper_cc"]
+TABLE2_COLUMNS = ["condition", "sentences", "mse", "mse_se", "cc", "cc_se", "cc_flat", "lmd_px", "lmd_px_se",
+                  "lmd_mouth", "lmd_mouth_se", "delta", "change_error", "paper_mse", "paper_cc"]
 
 
 def write_csv(table: pd.DataFrame, path: Path) -> None:
@@ -382,25 +424,27 @@ def write_csv(table: pd.DataFrame, path: Path) -> None:
 
 
 def table2_markdown(rows: list[dict], gt_delta: float) -> str:
-    lines = ["| condition | MSE (± SE) | correlation (± SE) | flattened r | mean abs frame-to-frame change | "
-             "error of the change | paper MSE | paper r |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| condition | MSE (± SE) | correlation (± SE) | flattened r | lmd_px (± SE) | lmd_mouth | "
+             "mean abs frame-to-frame change | error of the change | paper MSE | paper r |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['condition']} | {_fmt(r['mse'], 1)} ± {_fmt(r['mse_se'], 1)} | "
-                     f"{_fmt(r['cc'])} ± {_fmt(r['cc_se'], 3)} | {_fmt(r['cc_flat'])} | {_fmt(r['delta'], 1)} | "
+                     f"{_fmt(r['cc'])} ± {_fmt(r['cc_se'], 3)} | {_fmt(r['cc_flat'])} | "
+                     f"{_fmt(r['lmd_px'])} ± {_fmt(r['lmd_px_se'])} | {_fmt(r['lmd_mouth'], 3)} | {_fmt(r['delta'], 1)} | "
                      f"{_fmt(r['change_error'], 1)} | {_fmt(r['paper_mse'], 1)} | {_fmt(r['paper_cc'])} |")
-    lines.append(f"| ground truth | | | | {_fmt(gt_delta, 1)} | 0 | | |")
+    lines.append(f"| ground truth | | | | | | {_fmt(gt_delta, 1)} | 0 | | |")
     return "\n".join(lines)
 
 
 def significance_markdown(sig: dict) -> str:
     lines = []
+    what = "lmd_px" if sig["anova"] and sig["anova"].get("measure") == "lmd_px" else "MSE"
     if sig["anova"]:
         a = sig["anova"]
-        lines.append(f"One-way ANOVA over per-sentence MSE ({', '.join(a['conditions'])}): "
+        lines.append(f"One-way ANOVA over per-sentence {what} ({', '.join(a['conditions'])}): "
                      f"F({a['df'][0]}, {a['df'][1]}) = {a['F']:.2f}, p = {a['p']:.3g}.")
     if sig["pairs"]:
-        lines += ["", "| pair | mean MSE difference | t | p | p (Holm) |", "|---|---|---|---|---|"]
+        lines += ["", f"| pair | mean {what} difference | t | p | p (Holm) |", "|---|---|---|---|---|"]
         for p in sig["pairs"]:
             lines.append(f"| {p['a']} vs {p['b']} | {p['mean_diff']:.2f} | {p['t']:.2f} | {p['p']:.3g} | "
                          f"{p['p_holm']:.3g} |")
@@ -464,8 +508,11 @@ def evaluate(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Pa
         s.preds[MEAN_BASELINE] = np.broadcast_to(mean, s.gt.shape)
     conditions = names + [MEAN_BASELINE]
 
-    rows = table2(sentences, conditions)
+    from synthesis.features.aam import AAM
+
+    rows = table2(sentences, conditions, AAM.load(corpus.aam_path), list(corpus.meta["landmark_names"]))
     sig = significance(rows, model_names)
+    sig_lmd = significance(rows, model_names, "lmd_px")
     write_csv(pd.DataFrame(rows, columns=TABLE2_COLUMNS), out / "table2.csv")
 
     # Figure 3 on the test sentence with the most phones, so that there is something to see
@@ -483,18 +530,18 @@ def evaluate(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Pa
     side_by_side(corpus, shown, model_names, out / "side_by_side.mp4")
 
     summary = {"table2": [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows],
-               "significance": sig, "figure5_r": r5, "figure3_sentence": shown.utt,
+               "significance": sig, "significance_lmd_px": sig_lmd, "figure5_r": r5, "figure3_sentence": shown.utt,
                "test_sentences": len(sentences), "speech_frames": int(sum(len(s.speech) for s in sentences)),
                "gt_delta": float(np.mean([mean_abs_delta(s.gt[s.speech]) for s in sentences])),
                "seconds": time.time() - t0}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    md = report_markdown(corpus, summary, rows, sig, phonemes, first, r5, command)
+    md = report_markdown(corpus, summary, rows, sig, sig_lmd, phonemes, first, r5, command)
     (out / "report.md").write_text(md)
     (out / "report.html").write_text(markdown_to_html(md, f"Objective evaluation: {corpus.name}"))
     return summary
 
 
-def report_markdown(corpus, summary, rows, sig, phonemes, first, r5, command) -> str:
+def report_markdown(corpus, summary, rows, sig, sig_lmd, phonemes, first, r5, command) -> str:
     lowest = ", ".join(r["phone"] for r in phonemes[first][:5])
     highest = ", ".join(r["phone"] for r in phonemes[first][-5:][::-1])
     return f"""# Objective evaluation: {corpus.name}
@@ -509,13 +556,22 @@ parameter units over the speech frames, as in the paper.
 MSE: mean over frames and dimensions per sentence, then mean and standard error over sentences.
 Correlation: per sentence and dimension, averaged over dimensions, then over sentences; "flattened r"
 correlates all test speech frames and dimensions as one vector (so it also rewards getting each
-dimension's mean right: the constant training mean scores well above zero on it). Then two columns
+dimension's mean right: the constant training mean scores well above zero on it). `lmd_px`: the lip
+landmark distance, the mean Euclidean distance in pixels between the lip points (outer and inner) that a
+condition's parameters place over the recording and the tracked ones, over the speech frames, per
+sentence, then mean and standard error over sentences; `lmd_mouth` is the same per the sentence's mean
+mouth width (the distance between the outer lip corners). Unlike the MSE they mean the same in every AAM,
+so talkers and systems compare on them; GT's is the AAM's own error on the lips. Then two columns
 on smoothness: the mean absolute frame-to-frame change (the ground truth's is the target), and the
 error of the change, the mean absolute difference between predicted and true frame-to-frame changes
 (zero when a trajectory moves as the ground truth does; jitter and over-smoothing both raise it). The
 paper's figures are for KB-2k, in its own AAM's units.
 
 {significance_markdown(sig)}
+
+The same tests over per-sentence `lmd_px`:
+
+{significance_markdown(sig_lmd)}
 
 Smoothness per AAM parameter (above the ground truth: jitter; below: over-smoothing):
 
@@ -561,13 +617,16 @@ def cmd_evaluate(args) -> int:
                        command=command)
     rows = summary["table2"]
     print(f"Table 2 ({summary['test_sentences']} test sentences, {summary['speech_frames']} speech frames, raw AAM units)")
-    print(f"{'condition':>16} {'MSE':>9} {'SE':>7} {'CC':>6} {'SE':>6} {'flat r':>7} {'|delta|':>8} {'d-error':>8} {'paper MSE':>10} {'paper CC':>9}")
+    print(f"{'condition':>16} {'MSE':>9} {'SE':>7} {'CC':>6} {'SE':>6} {'flat r':>7} {'lmd_px':>7} {'lmd_mouth':>9} "
+          f"{'|delta|':>8} {'d-error':>8} {'paper MSE':>10} {'paper CC':>9}")
     for r in rows:
         print(f"{r['condition']:>16} {_fmt(r['mse'], 2):>9} {_fmt(r['mse_se'], 2):>7} {_fmt(r['cc']):>6} "
-              f"{_fmt(r['cc_se'], 3):>6} {_fmt(r['cc_flat']):>7} {_fmt(r['delta'], 1):>8} {_fmt(r['change_error'], 1):>8} {_fmt(r['paper_mse'], 1):>10} "
+              f"{_fmt(r['cc_se'], 3):>6} {_fmt(r['cc_flat']):>7} {_fmt(r['lmd_px']):>7} {_fmt(r['lmd_mouth'], 3):>9} "
+              f"{_fmt(r['delta'], 1):>8} {_fmt(r['change_error'], 1):>8} {_fmt(r['paper_mse'], 1):>10} "
               f"{_fmt(r['paper_cc']):>9}")
-    print(f"{'ground truth':>16} {'':>9} {'':>7} {'':>6} {'':>6} {'':>7} {_fmt(summary['gt_delta'], 1):>8} {'0':>8}")
+    print(f"{'ground truth':>16} {'':>9} {'':>7} {'':>6} {'':>6} {'':>7} {'':>7} {'':>9} {_fmt(summary['gt_delta'], 1):>8} {'0':>8}")
     print(significance_markdown(summary["significance"]))
+    print(significance_markdown(summary["significance_lmd_px"]))
     print(f"Figure 5 correlation: {summary['figure5_r']:.3f}")
     print(f"report: {Path(args.out) / 'report.md'}")
     return 0
