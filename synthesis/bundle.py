@@ -23,7 +23,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import random
 import sys
 import tempfile
 import zipfile
@@ -31,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from synthesis.corpus import Corpus
+from synthesis.corpus import Corpus, choose_sentences  # noqa: F401 (choose_sentences: also for the tests)
 from synthesis.media import atomic_path
 from synthesis.workers import stop_on_sigterm, worker_results
 
@@ -224,17 +223,6 @@ def catch_kinds(corpus: Corpus, n: int, kinds=DEFAULT_CATCH_KINDS) -> list[str]:
         raise ValueError(f"--catch-kinds recording: {corpus.root} is the demo talker's, which has no recording "
                          "but its own render")
     return [kinds[i % len(kinds)] for i in range(n)]
-
-
-def choose_sentences(corpus: Corpus, n: int, seed: int) -> list[str]:
-    """``n`` test utterances drawn at random with ``seed`` (all of them when the split is smaller), in split order."""
-    test = corpus.ids("test")
-    if not test:
-        raise ValueError(f"{corpus.root}: the test split is empty")
-    if n < 1:
-        raise ValueError(f"--sentences={n} must be at least 1")
-    chosen = set(random.Random(seed).sample(test, min(n, len(test))))
-    return [u for u in test if u in chosen]
 
 
 _AAM = None

@@ -177,6 +177,14 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "search":
             p.add_argument("--trials", type=int, default=20)
 
+    p = _cmd(esub, "faces", "synthesis.objective.faces:cmd_faces",
+             "outside the mouth: cheek colour against GT, its flicker and lip sharpness of every condition's clips")
+    p.add_argument("corpus", metavar="CORPUS")
+    p.add_argument("--model", action="append", metavar="NAME=MODEL", help="a model's condition (repeat)")
+    p.add_argument("--sentences", type=int, default=20, metavar="N", help="test sentences drawn with --seed, as bundle draws them")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None, metavar="DIR", help="results folder (default: CORPUS/experiments/faces)")
+
     bench = sub.add_parser("bench", help="speed benchmarks, as multiples of real time and of a matrix product")
     bsub = bench.add_subparsers(dest="bench", required=True, metavar="WHAT")
     p = _cmd(bsub, "features", "synthesis.bench.features:cmd_bench", "MFCC, AAM encode, render-and-encode speed")

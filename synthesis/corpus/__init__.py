@@ -11,6 +11,7 @@ from synthesis.corpus.format import (  # noqa: F401
     Corpus,
     CorpusError,
     Phone,
+    choose_sentences,
     fps_to_json,
     parse_fps,
     read_lab,

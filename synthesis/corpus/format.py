@@ -17,6 +17,7 @@ Layout (see docs/corpus.md)::
 from __future__ import annotations
 
 import json
+import random
 import os
 from dataclasses import dataclass
 from fractions import Fraction
@@ -181,3 +182,14 @@ class Corpus:
     @property
     def aam_path(self) -> Path:
         return self.root / "aam.npz"
+
+
+def choose_sentences(corpus: Corpus, n: int, seed: int) -> list[str]:
+    """``n`` test utterances drawn at random with ``seed`` (all of them when the split is smaller), in split order."""
+    test = corpus.ids("test")
+    if not test:
+        raise CorpusError(f"{corpus.root}: the test split is empty")
+    if n < 1:
+        raise CorpusError(f"--sentences={n} must be at least 1")
+    chosen = set(random.Random(seed).sample(test, min(n, len(test))))
+    return [u for u in test if u in chosen]

@@ -13,13 +13,14 @@ utt = sys.argv[3] if len(sys.argv) > 3 else corpus.ids("test")[0]
 out = work / "contact"; out.mkdir(parents=True, exist_ok=True)
 aam = AAM.load(corpus.aam_path)
 audio, rate = corpus.audio(utt)
-frames, landmarks = recorded_frames(corpus, utt)
+frames, landmarks, reference = recorded_frames(corpus, utt)
 params = {"GT": corpus.visual(utt), "SW-DNN": load_model(work / "models/swdnn.pt").predict(audio, rate),
           "HMMI": load_model(work / "models/hmmi.pt").predict(audio, rate)}
 clips = {"recorded": corpus.path(utt, "video.mp4")}
 for name, p in params.items():
     clips[f"rendered {name}"] = out / f"{utt}-{name}.mp4"
-    render_clip(aam, p, audio, rate, clips[f"rendered {name}"], fps=corpus.fps, frames=frames, landmarks=landmarks)
+    render_clip(aam, p, audio, rate, clips[f"rendered {name}"], fps=corpus.fps, frames=frames, landmarks=landmarks,
+                reference=reference)
 lm = landmarks.reshape(-1, 2)
 (x0, y0), (x1, y1) = lm.min(0), lm.max(0)
 h, w = frames.shape[1:3]

@@ -35,6 +35,8 @@ cp "$WORK/logs/import-report.log" "$WORK/import-report.txt"
 
 [ -f "$WORK/eval/table2.csv" ] || timed evaluate $PY -m synthesis evaluate "$CORPUS" --model SW-DNN="$WORK/models/swdnn.pt" \
     --model HMMI="$WORK/models/hmmi.pt" --framewise "$WORK/models/framewise.pt" --out "$WORK/eval"
+[ -f "$WORK/faces/faces.csv" ] || timed faces $PY -m synthesis experiment faces "$CORPUS" --model SW-DNN="$WORK/models/swdnn.pt" \
+    --model HMMI="$WORK/models/hmmi.pt" --model "frame-wise DNN=$WORK/models/framewise.pt" --out "$WORK/faces"
 [ -f "$WORK/study.zip" ] || timed bundle $PY -m synthesis bundle "$CORPUS" --model SW-DNN="$WORK/models/swdnn.pt" \
     --model HMMI="$WORK/models/hmmi.pt" --out "$WORK/study.zip" --workers 2
 
@@ -44,5 +46,5 @@ timed site-import bash -c "DATA_DIR=$SITE $PY manage.py migrate -v 0 && DATA_DIR
 stamp "site import: $(tail -1 $WORK/logs/site-import.log)"
 
 # a contact sheet of one test sentence: recorded against rendered GT, SW-DNN, HMMI (all over its own frames)
-timed contact $PY tests/grid/contact.py "$CORPUS" "$WORK"
+timed contact $PY tests/grid/contact.py "$CORPUS" "$WORK" ${CONTACT_UTT:-}
 stamp "pipeline finished"

@@ -12,14 +12,14 @@ from synthesis.render import recorded_frames
 c = Corpus(sys.argv[1])
 aam = AAM.load(c.aam_path)
 utt, other = c.ids("test")[:2]
-video, lms = recorded_frames(c, utt)
+video, lms, ref = recorded_frames(c, utt)
 gt = c.visual(utt)
 oth = c.visual(other)[np.minimum(np.arange(len(gt)), len(c.visual(other)) - 1)]
 ks = np.linspace(8, len(gt) - 12, 4).round().astype(int)
 rows = {"recorded": [video[k] for k in ks],
-        "GT over the sentence's own frames": [f for k, f in enumerate(aam.render_many(gt, frames=video, landmarks=lms)) if k in ks],
+        "GT over the sentence's own frames": [f for k, f in enumerate(aam.render_many(gt, frames=video, landmarks=lms, reference=ref)) if k in ks],
         f"another sentence's lower face ({other}) over the same frames":
-            [f for k, f in enumerate(aam.render_many(oth, frames=video, landmarks=lms)) if k in ks],
+            [f for k, f in enumerate(aam.render_many(oth, frames=video, landmarks=lms, reference=ref)) if k in ks],
         "GT over the mean training frame at the mean pose (before)":
             [aam.render(gt[k], frame=aam.mean_frame_, landmarks=aam.mean_shape_[: aam.n_landmarks_]) for k in ks]}
 lm = lms.reshape(-1, 2)
