@@ -192,6 +192,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a corpus with features (default: a small one built in a temporary folder)")
     p.add_argument("--threads", type=int, default=None,
                    help="threads of the MFCC front end and the matrix product (default: OMP_NUM_THREADS, else every CPU)")
+    p = _cmd(bsub, "render", "synthesis.bench.render:cmd_bench",
+             "render speed: the `render` command as a whole process, and clips over recorded frames")
+    p.add_argument("corpus", metavar="CORPUS")
+    p.add_argument("--frames", type=int, default=4000, metavar="N", help="frames of the `render` run (default 4000)")
     p = _cmd(bsub, "swdnn", "synthesis.bench.swdnn:cmd_bench", "SW-DNN prediction (batched, streaming) and training speed")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's, from OMP_NUM_THREADS)")
     p = _cmd(bsub, "live", "synthesis.bench.live:cmd_bench",

@@ -140,3 +140,13 @@ def test_a_rendered_clip_plays_to_its_end_in_chromium(gt_clip, tmp_path):
     assert result.get("ended"), result
     assert (result["h"], result["w"]) == (256, 256)
     assert abs(result["d"] - duration) <= 2 / 30
+
+
+@pytest.mark.slow
+def test_bench_render_times_the_render_command_and_clips_over_recorded_frames(tiny_features):
+    from synthesis.bench.render import bench
+    from synthesis.corpus import Corpus
+
+    r = bench(Corpus(tiny_features), frames=90, sentences=1)
+    assert r["frames"] == 90 and r["render_fps"] > 0 and r["render_s"] > 0
+    assert r["over_recorded_frames"] == len(Corpus(tiny_features).visual(Corpus(tiny_features).ids("test")[0]))
