@@ -30,6 +30,8 @@ class SWDNNConfig:
     batch_norm: bool = True
     fps: int = 30  # video frames per second
     mfcc_rate: int = MFCC_RATE  # MFCC frames per second (10 ms hop)
+    audio_shift: int = 0  # MFCC frames the audio window lies in the past of centred (a shorter look-ahead)
+    visual_shift: int = 0  # video frames the visual window lies in the future of centred, at most its half
 
     def __post_init__(self):
         check_windows(audio_window=self.audio_window, visual_window=self.visual_window)
@@ -38,6 +40,11 @@ class SWDNNConfig:
                 raise ValueError(f"{name}={getattr(self, name)} must be a positive integer")
         if not 0 <= self.dropout < 1:
             raise ValueError(f"dropout={self.dropout} must be in [0, 1)")
+        if int(self.audio_shift) != self.audio_shift or self.audio_shift < 0:
+            raise ValueError(f"audio_shift={self.audio_shift} must be a whole number of MFCC frames, 0 or more")
+        if int(self.visual_shift) != self.visual_shift or not 0 <= self.visual_shift <= (self.visual_window - 1) // 2:
+            raise ValueError(f"visual_shift={self.visual_shift} must be between 0 and {(self.visual_window - 1) // 2} "
+                             f"video frames for a {self.visual_window}-frame visual window")
 
     @property
     def n_inputs(self) -> int:
@@ -147,9 +154,9 @@ def predict_z(net: SWDNN, mfcc_z: np.ndarray, n_frames: int, *, batch_size: int 
     if mfcc_z.ndim != 2 or mfcc_z.shape[1] != cfg.n_mfcc:
         raise ValueError(f"mfcc must be (frames, {cfg.n_mfcc}), got shape {mfcc_z.shape}")
     index = audio_window_indices(n_frames, len(mfcc_z), audio_window=cfg.audio_window, fps=cfg.fps,
-                                 mfcc_rate=cfg.mfcc_rate)
+                                 mfcc_rate=cfg.mfcc_rate, audio_shift=cfg.audio_shift)
     windows = predict_windows(net, mfcc_z[index].reshape(n_frames, -1), batch_size=batch_size)
-    return overlap_average(windows)
+    return overlap_average(windows, cfg.visual_shift)
 
 
 def predict(net: SWDNN, norm: Normaliser, mfcc: np.ndarray, n_frames: int) -> np.ndarray:

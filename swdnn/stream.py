@@ -6,9 +6,16 @@ of the recording, :meth:`StreamingPredictor.finish` predicts the last frames wit
 repeated, as offline prediction does. The frames equal :func:`swdnn.network.predict_z` (to float
 rounding), whatever the chunking.
 
-Look-ahead: frame ``j`` at ``t_j = j / fps`` waits for MFCC frame ``c_{j+h} + w_a - w_a // 2 - 1``
-(``h = (w_v-1)/2``); :func:`lookahead_ms` gives that wait, to which the MFCC analysis window adds half its
-length, and a caller's chunk size and compute time add the rest.
+Look-ahead: frame ``j`` at ``t_j = j / fps`` is final once the window of frame ``j + h - v`` is predicted
+(``h = (w_v-1)/2``; ``v`` the visual window's shift into the future), which needs MFCC frame
+``c_{j+h-v} + w_a - w_a // 2 - 1 - s`` (``s`` the audio window's shift into the past) and that frame to
+exist; :func:`lookahead_ms` gives that wait, to which the MFCC analysis window adds half its length, and
+a caller's chunk size and compute time add the rest. A model is given a shorter look-ahead
+(:func:`shifts_for`) by moving its audio window into the past, keeping its length: the same context,
+more of it behind the frame. Where the target is below what a centred visual window allows (its later
+frames must be predicted too), the visual window also moves ahead of its frame (``v = h``: the window of
+frame ``k`` is ``k ... k + 2h``) and the overlap-average (Eq. 4) averages the windows that cover a frame
+as before, now those of frames ``j - 2h ... j``.
 """
 from __future__ import annotations
 
@@ -18,11 +25,41 @@ from .network import SWDNN, Normaliser, predict_windows
 from .windows import audio_centres
 
 
-def lookahead_ms(*, audio_window: int, visual_window: int, fps: float, mfcc_rate: float = 100) -> float:
-    """How far past a video frame's time the centre of the last MFCC frame it needs lies, ms."""
-    h = (visual_window - 1) // 2
+def lookahead_ms(*, audio_window: int, visual_window: int, fps: float, mfcc_rate: float = 100,
+                 audio_shift: int = 0, visual_shift: int = 0) -> float:
+    """How far past a video frame's time the centre of the last MFCC frame it needs lies, ms (the windows'
+    share: the analysis window comes on top)."""
+    later = (visual_window - 1) // 2 - visual_shift  # frame j waits for the window of frame j + later
     # Worst case over frames: c_k rounds up by at most half an MFCC hop.
-    return 1000.0 * (h / fps + (audio_window - audio_window // 2 - 1) / mfcc_rate) + 500.0 / mfcc_rate
+    windows = 1000.0 * (later / fps + (audio_window - audio_window // 2 - 1 - audio_shift) / mfcc_rate) + 500.0 / mfcc_rate
+    return max(windows, shortest_lookahead_ms(visual_window=visual_window, fps=fps, mfcc_rate=mfcc_rate,
+                                              visual_shift=visual_shift))
+
+
+def shortest_lookahead_ms(*, visual_window: int, fps: float, mfcc_rate: float = 100, visual_shift: int = 0) -> float:
+    """The floor of :func:`lookahead_ms` however far the audio window is shifted, ms: frame ``j`` is final
+    once the window of frame ``j + h - v`` is predicted, which the stream does once that frame is sure to
+    exist (the audio reaches half a frame past it, as :func:`synthesis.media.frame_count` rounds)."""
+    later = (visual_window - 1) // 2 - visual_shift
+    return 1000.0 * (later + 0.5) / fps + 500.0 / mfcc_rate
+
+
+def shifts_for(target_ms: float, *, audio_window: int, visual_window: int, fps: float, mfcc_rate: float = 100,
+               analysis_ms: float = 0.0) -> tuple[int, int]:
+    """(audio_shift, visual_shift) that bring :func:`lookahead_ms` plus the analysis window's ``analysis_ms``
+    to at most ``target_ms``, moving as little as it takes: (0, 0), the centred windows, where they already
+    do; the visual window stays centred unless the target is below its floor. A target below every floor is
+    refused, the floors in the message."""
+    kw = dict(audio_window=audio_window, visual_window=visual_window, fps=fps, mfcc_rate=mfcc_rate)
+    half = (visual_window - 1) // 2
+    for visual_shift in (0, half):
+        floor = shortest_lookahead_ms(visual_window=visual_window, fps=fps, mfcc_rate=mfcc_rate,
+                                      visual_shift=visual_shift) + analysis_ms
+        if target_ms >= floor - 1e-9:
+            unshifted = lookahead_ms(**kw, visual_shift=visual_shift) + analysis_ms
+            return max(0, int(np.ceil((unshifted - target_ms) * mfcc_rate / 1000.0 - 1e-9))), visual_shift
+    raise ValueError(f"a look-ahead of {target_ms:g} ms is below the {floor:.1f} ms that any video frame at {fps:g} fps "
+                     "needs (the audio must reach half a frame past it before the frame is sure to exist)")
 
 
 class StreamingPredictor:
@@ -45,7 +82,8 @@ class StreamingPredictor:
         self.net, self.norm, self.z_scored = net.eval(), normaliser, z_scored
         cfg = net.config
         self.half = (cfg.visual_window - 1) // 2
-        self._left = cfg.audio_window // 2  # audio window: c - left ... c - left + audio_window - 1
+        self.shift = cfg.visual_shift  # frame k's window covers k - half + shift ... k + half + shift
+        self._left = cfg.audio_window // 2 + cfg.audio_shift  # audio window: c - left ... c - left + audio_window - 1
         self._mfcc = np.empty((0, cfg.n_mfcc), dtype=np.float32)  # z-scored frames from _mfcc_start on
         self._mfcc_start = 0
         self.received = 0  # MFCC frames pushed so far
@@ -100,7 +138,7 @@ class StreamingPredictor:
         """The predicted windows of the last :meth:`feed`, (m, visual_window, visual_dims) z-scored, added
         into the Eq. 4 sums; returns the visual frames now final, (k, dims)."""
         self._add(windows)
-        return self._emit(max(self.emitted, self.predicted - self.half))
+        return self._emit(max(self.emitted, self.predicted - self.half + self.shift))
 
     def push(self, mfcc: np.ndarray) -> np.ndarray:
         """Take the next MFCC frames, (n, n_mfcc) raw; return the visual frames now final, (m, dims)."""
@@ -115,16 +153,16 @@ class StreamingPredictor:
         if len(windows) != upto - first:
             raise ValueError(f"take got {len(windows)} windows, feed asked for {upto - first}")
         self._pending = None
-        need = upto + self.half - self.emitted  # output frames touched: up to k + half
+        need = upto + self.half + self.shift - self.emitted  # output frames touched: up to k + half + shift
         if need > len(self._total):
             grow = need - len(self._total)
             self._total = np.concatenate([self._total, np.zeros((grow, cfg.visual_dims))])
             self._count = np.concatenate([self._count, np.zeros(grow, dtype=np.int64)])
         for i, k in enumerate(range(first, upto)):
-            lo = k - self.half
+            lo, hi = k - self.half + self.shift, k + self.half + self.shift + 1
             j0 = max(0, -lo)  # window positions before frame 0 are dropped
-            self._total[lo + j0 - self.emitted:k + self.half + 1 - self.emitted] += windows[i, j0:]
-            self._count[lo + j0 - self.emitted:k + self.half + 1 - self.emitted] += 1
+            self._total[lo + j0 - self.emitted:hi - self.emitted] += windows[i, j0:]
+            self._count[lo + j0 - self.emitted:hi - self.emitted] += 1
         self.predicted = upto
         # MFCC frames before the window of the next frame to predict are never needed again
         keep_from = max(0, min(int(self._centres(upto, upto + 1)[0]) - self._left, self.received - 1))

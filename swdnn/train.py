@@ -91,7 +91,7 @@ def validation_mse(net: SWDNN, data: WindowedData) -> float:
     sq, n, start = 0.0, 0, 0
     for length in data.lengths:
         rows = np.arange(start, start + length)
-        frames = overlap_average(windows[rows])
+        frames = overlap_average(windows[rows], cfg.visual_shift)
         speech = data.speech[rows]
         err = frames[speech] - data.visual[data.frame[rows][speech]]
         sq += float(np.square(err.astype(np.float64)).sum())
@@ -140,7 +140,8 @@ def fit(
                                  f"got {got}")
     device = device or default_device()
     windows = dict(audio_window=model_config.audio_window, visual_window=model_config.visual_window,
-                   fps=model_config.fps, mfcc_rate=model_config.mfcc_rate)
+                   fps=model_config.fps, mfcc_rate=model_config.mfcc_rate, audio_shift=model_config.audio_shift,
+                   visual_shift=model_config.visual_shift)
     norm = normaliser_for(train)
     train_data = _z(windowed(train, speech_only=True, **windows), norm)
     val_data = _z(windowed(val, speech_only=False, **windows), norm)

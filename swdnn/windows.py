@@ -2,9 +2,11 @@
 
 Video frame ``k`` sits at ``t_k = k / fps`` seconds. Its **audio window** is ``audio_window`` MFCC frames
 (10 ms hop) around ``c = round(mfcc_rate * t_k)``: frames ``c - audio_window // 2 ... c + audio_window // 2
-- 1`` (for the paper's even windows, ``c - w_a/2 ... c + w_a/2 - 1``). Its **visual window** is the
-``visual_window`` (odd) video frames ``k - (w_v - 1)/2 ... k + (w_v - 1)/2``. Where a window reaches past
-the recording, the edge frame is repeated.
+- 1`` (for the paper's even windows, ``c - w_a/2 ... c + w_a/2 - 1``), moved ``audio_shift`` frames into
+the past for a model with a shorter look-ahead (:func:`swdnn.stream.audio_shift_for`). Its **visual window** is the
+``visual_window`` (odd) video frames ``k - (w_v - 1)/2 ... k + (w_v - 1)/2``, moved ``visual_shift`` frames
+into the future for a model with a short look-ahead (it then predicts the frames just after the audio it
+has heard). Where a window reaches past the recording, the edge frame is repeated.
 
 Durations: an audio window of ``w_a`` frames spans ``10 * w_a + 20`` ms of signal in the paper's reckoning
 (``w_a`` hops plus the analysis window's overhang: 32 frames = 340 ms); a visual window spans ``w_v / fps``
@@ -53,7 +55,8 @@ def audio_centres(n_frames: int, *, fps: float, mfcc_rate: float = MFCC_RATE, fi
 
 
 def audio_window_indices(
-    n_frames: int, n_mfcc_frames: int, *, audio_window: int, fps: float, mfcc_rate: float = MFCC_RATE
+    n_frames: int, n_mfcc_frames: int, *, audio_window: int, fps: float, mfcc_rate: float = MFCC_RATE,
+    audio_shift: int = 0,
 ) -> np.ndarray:
     """MFCC frame indices of the audio window of every video frame, edge frames repeated.
 
@@ -63,6 +66,7 @@ def audio_window_indices(
     n_mfcc_frames : int, MFCC frames of the recording (> 0)
     audio_window : int, MFCC frames per window
     fps : number > 0, video frames per second
+    audio_shift : int >= 0, MFCC frames the window is moved into the past (0: centred on the frame)
 
     Returns
     -------
@@ -71,12 +75,13 @@ def audio_window_indices(
     if n_mfcc_frames < 1:
         raise WindowError(f"n_mfcc_frames={n_mfcc_frames}: the recording has no MFCC frames")
     c = audio_centres(n_frames, fps=fps, mfcc_rate=mfcc_rate)
-    offsets = np.arange(audio_window) - audio_window // 2  # (audio_window,)
+    offsets = np.arange(audio_window) - audio_window // 2 - audio_shift  # (audio_window,)
     return np.clip(c[:, None] + offsets[None, :], 0, n_mfcc_frames - 1)
 
 
-def visual_window_indices(n_frames: int, *, visual_window: int) -> np.ndarray:
-    """Video frame indices of the visual window centred on every video frame, edge frames repeated.
+def visual_window_indices(n_frames: int, *, visual_window: int, visual_shift: int = 0) -> np.ndarray:
+    """Video frame indices of the visual window of every video frame (centred on it, moved ``visual_shift``
+    frames into the future), edge frames repeated.
 
     Returns
     -------
@@ -85,7 +90,7 @@ def visual_window_indices(n_frames: int, *, visual_window: int) -> np.ndarray:
     if visual_window % 2 == 0:
         raise WindowError(f"visual_window={visual_window} must be odd")
     half = (visual_window - 1) // 2
-    offsets = np.arange(-half, half + 1)
+    offsets = np.arange(-half, half + 1) + visual_shift
     return np.clip(np.arange(n_frames)[:, None] + offsets[None, :], 0, max(n_frames - 1, 0))
 
 
@@ -103,14 +108,16 @@ def speech_frames(start_s: float, end_s: float, *, n_frames: int, fps: float) ->
     return np.flatnonzero((t >= start_s) & (t < end_s))
 
 
-def overlap_average(windows: np.ndarray) -> np.ndarray:
+def overlap_average(windows: np.ndarray, visual_shift: int = 0) -> np.ndarray:
     """Paper Eq. 4: every output frame is the mean of all predicted visual windows that cover it.
 
     Parameters
     ----------
     windows : np.ndarray [shape=(frames, visual_window, dims)]
         row ``k`` is the window predicted for video frame ``k``, covering frames
-        ``k - (w_v-1)/2 ... k + (w_v-1)/2``; parts that fall outside ``[0, frames)`` are dropped.
+        ``k - (w_v-1)/2 + s ... k + (w_v-1)/2 + s`` (``s = visual_shift``); parts that fall outside
+        ``[0, frames)`` are dropped.
+    visual_shift : int, 0 <= s <= (w_v-1)/2
 
     Returns
     -------
@@ -123,11 +130,13 @@ def overlap_average(windows: np.ndarray) -> np.ndarray:
     if wv % 2 == 0:
         raise WindowError(f"visual_window={wv} must be odd")
     half = (wv - 1) // 2
-    total = np.zeros((n + 2 * half, dims), dtype=np.float64)
-    count = np.zeros(n + 2 * half, dtype=np.int64)
-    for j in range(wv):  # window position j of frame k lands on frame k - half + j (padded index k + j)
-        total[j:j + n] += windows[:, j]
-        count[j:j + n] += 1
+    if not 0 <= visual_shift <= half:
+        raise WindowError(f"visual_shift={visual_shift} must be between 0 and {half} for a {wv}-frame window")
+    total = np.zeros((n + 2 * half + visual_shift, dims), dtype=np.float64)
+    count = np.zeros(n + 2 * half + visual_shift, dtype=np.int64)
+    for j in range(wv):  # window position j of frame k lands on frame k - half + s + j (padded index k + s + j)
+        total[j + visual_shift:j + visual_shift + n] += windows[:, j]
+        count[j + visual_shift:j + visual_shift + n] += 1
     return (total[half:half + n] / count[half:half + n, None]).astype(windows.dtype)
 
 
@@ -193,6 +202,8 @@ def windowed(
     visual_window: int,
     fps: float,
     mfcc_rate: float = MFCC_RATE,
+    audio_shift: int = 0,
+    visual_shift: int = 0,
     speech_only: bool = True,
 ) -> WindowedData:
     """The samples of ``recordings``: their speech frames (``speech_only``) or all their frames.
@@ -213,8 +224,8 @@ def windowed(
         is_speech[rec.speech_rows] = True
         rows = np.flatnonzero(is_speech) if speech_only else np.arange(rec.n_frames)
         ai = audio_window_indices(rec.n_frames, len(rec.mfcc), audio_window=audio_window, fps=fps,
-                                  mfcc_rate=mfcc_rate)
-        vi = visual_window_indices(rec.n_frames, visual_window=visual_window)
+                                  mfcc_rate=mfcc_rate, audio_shift=audio_shift)
+        vi = visual_window_indices(rec.n_frames, visual_window=visual_window, visual_shift=visual_shift)
         parts["ai"].append(ai[rows] + audio_offset)
         parts["vi"].append(vi[rows] + visual_offset)
         parts["frame"].append(rows + visual_offset)

@@ -113,6 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="MODEL.pt")
     p.add_argument("--audio-window", type=int, default=32, help="MFCC frames per input window (32 = 340 ms)")
     p.add_argument("--visual-window", type=int, default=3, help="video frames per output window, odd (3 = 100 ms at 30 fps)")
+    p.add_argument("--lookahead-ms", type=float, default=None, metavar="MS",
+                   help="each video frame needs at most MS of sound after its own time: the audio window slides into "
+                        "the past by as much as it takes (default: centred, the paper's 198 ms at 32/3 frames and 30 fps)")
     p.add_argument("--mfcc", type=int, default=25, help="MFCCs kept per frame (13 to 40)")
     p.add_argument("--hidden", type=int, default=2000, help="units per hidden layer")
     p.add_argument("--layers", type=int, default=3, help="hidden layers")

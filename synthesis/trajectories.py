@@ -158,5 +158,7 @@ def cmd_predict(args) -> int:
                            landmark_names=names, model=display_name(model))
         if not many:
             extra = f", {aam.n_landmarks_} landmarks" if aam is not None and fmt != "npy" else ""
+            if hasattr(model, "lookahead_ms"):  # a streaming model: how much sound after a frame it needs
+                extra += f"; look-ahead {model.lookahead_ms:.0f} ms"
             print(f"{target}: {params.shape[0]} frames x {params.shape[1]} AAM parameters at {model.fps} fps{extra} ({fmt})")
     return 0

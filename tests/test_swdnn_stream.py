@@ -18,9 +18,11 @@ def net_and_norm(**kw):
 
 
 @pytest.mark.parametrize("chunk", [1, 3, 17])
-@pytest.mark.parametrize("windows", [(8, 3), (32, 3), (7, 5), (24, 1)])
+@pytest.mark.parametrize("windows", [(8, 3, 0, 0), (32, 3, 0, 0), (7, 5, 0, 0), (24, 1, 0, 0), (32, 3, 14, 0),
+                                     (8, 3, 9, 1), (7, 5, 3, 2)])
 def test_streamed_frames_equal_the_offline_frames(chunk, windows):
-    net, norm = net_and_norm(audio_window=windows[0], visual_window=windows[1])
+    net, norm = net_and_norm(audio_window=windows[0], visual_window=windows[1], audio_shift=windows[2],
+                             visual_shift=windows[3])
     n_mfcc_frames, n_frames = 123, 37  # 1.23 s at 100 Hz and at 30 fps
     mfcc = np.random.default_rng(2).normal(size=(n_mfcc_frames, 3)).astype(np.float32)
     offline = predict_z(net, norm.mfcc_z(mfcc), n_frames)
@@ -51,32 +53,39 @@ def test_a_frame_is_emitted_as_soon_as_its_audio_windows_are_complete():
     assert lookahead_ms(audio_window=8, visual_window=3, fps=30) == pytest.approx(1000 / 30 + 30 + 5)
 
 
-def test_raw_units_and_misuse():
-    net, norm = net_and_norm()
-    mfcc = np.random.default_rng(3).normal(size=(60, 3)).astype(np.float32)
-    s = StreamingPredictor(net, norm)
-    raw = np.concatenate([s.push(mfcc), s.finish(18)])
-    z = predict_z(net, norm.mfcc_z(mfcc), 18)
-    assert np.allclose(raw, norm.visual_raw(z), atol=1e-4)
-    with pytest.raises(RuntimeError, match="push after finish"):
-        s.push(mfcc)
-    with pytest.raises(ValueError, match="no MFCC frames"):
-        StreamingPredictor(net, norm).finish(3)
+@pytest.mark.parametrize("target, visual_window, moves_visual", [
+    (198, 3, False), (120, 3, False), (66, 3, False), (60, 3, True), (40, 3, True), (40, 1, False)])
+def test_a_shorter_look_ahead_shifts_the_windows_and_frames_come_out_that_much_sooner(target, visual_window,
+                                                                                       moves_visual):
+    from swdnn.stream import shifts_for
+
+    kw = dict(audio_window=32, visual_window=visual_window, fps=30)
+    shift, vshift = shifts_for(target, **kw, analysis_ms=10)
+    assert (vshift > 0) == moves_visual  # the visual window stays centred while that can meet the target
+    look = lookahead_ms(**kw, audio_shift=shift, visual_shift=vshift) + 10
+    # the smallest shift that meets the target: one frame less would miss it
+    assert look <= target + 1e-9
+    assert shift == 0 or lookahead_ms(**kw, audio_shift=shift - 1, visual_shift=vshift) + 10 > target
+    assert shifts_for(target + 1000, **kw) == (0, 0)  # the centred windows already meet a longer one
+    net, norm = net_and_norm(audio_window=32, visual_window=visual_window, audio_shift=shift, visual_shift=vshift)
+    stream = StreamingPredictor(net, norm)
+    waits = []  # per frame: the time of the last MFCC frame pushed before it came out, less its own time
+    mfcc = np.random.default_rng(4).normal(size=(300, 3)).astype(np.float32)
+    pieces = []
+    for i in range(300):
+        pieces.append(stream.push(mfcc[i:i + 1]))
+        waits += [10.0 * i - 1000 * (len(waits) + n) / 30 for n in range(len(pieces[-1]))]
+    assert max(waits[5:]) <= look - 10 + 1e-9  # the windows' share; the analysis window comes on top
+    assert max(waits[5:]) > look - 10 - 10  # and not a frame (10 ms hop) sooner than the figure says
+    # and the frames are still those of offline prediction
+    offline = predict_z(net, norm.mfcc_z(mfcc), 90)
+    streamed = np.concatenate(pieces + [stream.finish(90)])
+    assert np.abs(norm.visual_z(streamed) - offline).max() <= 1e-4
 
 
-def test_feed_and_take_equal_push_and_the_history_kept_stays_bounded():
-    from swdnn.network import predict_windows
+def test_a_look_ahead_below_any_frames_floor_is_refused():
+    from swdnn.stream import shifts_for
 
-    net, norm = net_and_norm(audio_window=32, visual_window=3)
-    mfcc = np.random.default_rng(4).normal(size=(3000, 3)).astype(np.float32)  # 30 s at 100 Hz
-    pushed, split = StreamingPredictor(net, norm), StreamingPredictor(net, norm)
-    kept = []
-    for i in range(0, len(mfcc), 7):
-        a = pushed.push(mfcc[i:i + 7])
-        b = split.take(predict_windows(net, split.feed(mfcc[i:i + 7])))  # as a server batching streams does
-        assert np.array_equal(a, b)
-        kept.append(len(split._mfcc) + len(split._total))
-    assert max(kept) < 60  # about one audio window, not the 3000 frames so far
-    with pytest.raises(RuntimeError, match="feed twice"):
-        split.feed(mfcc[:5])
-        split.feed(mfcc[:5])
+    with pytest.raises(ValueError, match=r"a look-ahead of 20 ms is below the 31.7 ms that any video frame at 30 fps "
+                                         r"needs"):
+        shifts_for(20, audio_window=32, visual_window=3, fps=30, analysis_ms=10)

@@ -62,3 +62,24 @@ def test_train_refuses_a_corpus_without_features(corpus_dir, tmp_path, capsys):
     assert "aam.npz: missing (run `python -m synthesis features" in capsys.readouterr().err
     assert main(["train", "swdnn", str(corpus_dir), "--out", str(tmp_path / "m.pt"), "--visual-window", "4"]) == 2
     assert "visual_window=4 must be a positive odd number" in capsys.readouterr().err
+
+
+def test_lookahead_ms_gives_a_model_that_needs_at_most_that_much_sound_after_each_frame(corpus_dir, tmp_path, capsys):
+    out = tmp_path / "m60.pt"  # the corpus is at 30 fps
+    assert main(["train", "swdnn", str(corpus_dir), "--out", str(out), "--epochs", "1", *TINY,
+                 "--audio-window", "32", "--lookahead-ms", "60"]) == 0
+    assert "look-ahead 55.0 ms" in capsys.readouterr().out
+    state = torch.load(out, weights_only=True)
+    # a centred 3-frame visual window cannot go below 65 ms at 30 fps, so it moves a frame ahead (its frame and
+    # the next two); of the 32 MFCC frames, 15 would lie after the frame: 11 of them move into the past
+    assert state["config"]["audio_shift"] == 11 and state["config"]["visual_shift"] == 1
+    model = load_model(out)
+    assert model.lookahead_ms == pytest.approx(state["lookahead_ms"]) == pytest.approx(55.0)
+    stream = model.stream(16000)
+    assert stream.lookahead_ms() == model.lookahead_ms
+    # offline and streamed frames still agree
+    audio = (0.1 * np.random.default_rng(0).normal(size=16000)).astype(np.float32)
+    streamed = np.concatenate([stream.push(audio[i:i + 160]) for i in range(0, 16000, 160)] + [stream.finish()])
+    np.testing.assert_allclose(streamed, model.predict(audio, 16000), atol=1e-3)
+    assert main(["train", "swdnn", str(corpus_dir), "--out", str(tmp_path / "m.pt"), "--lookahead-ms", "20", *TINY]) == 2
+    assert "--lookahead-ms 20: a look-ahead of 20 ms is below the 31.7 ms" in capsys.readouterr().err

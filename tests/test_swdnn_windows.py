@@ -57,6 +57,15 @@ def test_overlap_average_is_the_mean_of_the_covering_windows():
         overlap_average(np.zeros((3, 2)))
 
 
+def test_a_visual_window_moved_ahead_covers_its_frame_and_the_next_ones_and_averages_accordingly():
+    assert visual_window_indices(4, visual_window=3, visual_shift=1).tolist() == [[0, 1, 2], [1, 2, 3], [2, 3, 3], [3, 3, 3]]
+    w = np.array([[[0.], [1.], [2.]], [[10.], [11.], [12.]], [[20.], [21.], [22.]]])
+    # window k now covers frames k, k+1, k+2: frame 0 only window 0 (pos 0); frame 1: 1 and 10; frame 2: 2, 11, 20
+    assert overlap_average(w, 1)[:, 0].tolist() == pytest.approx([0.0, 5.5, 11.0])
+    with pytest.raises(WindowError, match="visual_shift=2 must be between 0 and 1 for a 3-frame window"):
+        overlap_average(w, 2)
+
+
 def test_windowed_samples_are_the_speech_frames_with_windows_into_the_silence():
     rng = np.random.default_rng(0)
     a = Recording(mfcc=rng.normal(size=(34, 2)), n_frames=10, visual=rng.normal(size=(10, 3)),

@@ -127,6 +127,15 @@ class SWDNNModel:
         """A streaming predictor for audio at ``rate`` Hz fed in chunks."""
         return AudioStream(self, rate, z_scored=z_scored)
 
+    @property
+    def lookahead_ms(self) -> float:
+        """Audio past a frame's time needed before it can be drawn, ms: the windows (with the audio
+        window's shift into the past) plus half an MFCC analysis window; chunking and compute come on top."""
+        cfg = self.config
+        return (lookahead_ms(audio_window=cfg.audio_window, visual_window=cfg.visual_window, fps=cfg.fps,
+                             mfcc_rate=cfg.mfcc_rate, audio_shift=cfg.audio_shift, visual_shift=cfg.visual_shift)
+                + self.frontend.frame_ms / 2)
+
     # ------------------------------------------------------------------------------------------ files
     def state_dict(self) -> dict:
         return {
@@ -136,6 +145,7 @@ class SWDNNModel:
             "state": {k: v.detach().cpu() for k, v in self.net_.state_dict().items()},
             "fps": self.fps, "aam_hash": self.aam_hash, "history": list(self.history_),
             "best_epoch": self.best_epoch_, "best_val_mse": self.best_val_mse_,
+            "lookahead_ms": self.lookahead_ms,  # derived from config and frontend, for readers of the file
         }
 
     def save(self, path: str | os.PathLike) -> None:
@@ -263,9 +273,7 @@ class AudioStream:
     def lookahead_ms(self) -> float:
         """Audio past a frame's time needed before it is emitted, ms: the windows plus half an MFCC
         analysis window (chunking and compute come on top)."""
-        cfg = self.model.config
-        return (lookahead_ms(audio_window=cfg.audio_window, visual_window=cfg.visual_window, fps=cfg.fps,
-                             mfcc_rate=cfg.mfcc_rate) + self.model.frontend.frame_ms / 2)
+        return self.model.lookahead_ms
 
 
 # ------------------------------------------------------------------------------------------ commands
@@ -297,9 +305,22 @@ class EpochBar:
 
 
 def cmd_train(args) -> int:
+    from swdnn.stream import shifts_for
+
+    from synthesis.features.extract import corpus_frontend
+
     corpus = Corpus(args.corpus)
+    shift, visual_shift = 0, 0
+    if getattr(args, "lookahead_ms", None) is not None:
+        try:
+            shift, visual_shift = shifts_for(args.lookahead_ms, audio_window=args.audio_window,
+                                             visual_window=args.visual_window, fps=corpus.fps,
+                                             analysis_ms=corpus_frontend(corpus).frame_ms / 2)
+        except ValueError as exc:
+            raise SWDNNError(f"--lookahead-ms {args.lookahead_ms:g}: {exc}") from None
     config = SWDNNConfig(audio_window=args.audio_window, visual_window=args.visual_window, n_mfcc=args.mfcc,
-                         hidden=args.hidden, layers=args.layers, dropout=args.dropout, fps=corpus.fps)
+                         hidden=args.hidden, layers=args.layers, dropout=args.dropout, fps=corpus.fps,
+                         audio_shift=shift, visual_shift=visual_shift)
     train_config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                                momentum=args.momentum, patience=args.patience, seed=args.seed)
     if not 1 <= args.mfcc <= 40:
@@ -308,7 +329,12 @@ def cmd_train(args) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     checkpoint = out.with_name(out.name + ".ckpt")
     device = args.device or default_device()
-    print(f"SW-DNN: audio window {config.audio_window} frames (~{10 * config.audio_window + 20} ms), visual "
+    centred = "centred" if not shift else f"{shift} frames into the past"
+    if visual_shift:
+        centred += f"; the visual window {visual_shift} frame(s) ahead of its frame"
+    look = SWDNNModel(config, frontend=corpus_frontend(corpus)).lookahead_ms
+    print(f"SW-DNN: audio window {config.audio_window} frames (~{10 * config.audio_window + 20} ms, {centred}; "
+          f"look-ahead {look:.1f} ms), visual "
           f"window {config.visual_window} frames ({1000 * config.visual_window / corpus.fps:.0f} ms), "
           f"{config.n_mfcc} MFCCs, {config.layers} x {config.hidden} hidden, dropout {config.dropout}; "
           f"device {device}" + (f"; resuming from {checkpoint}" if checkpoint.exists() else ""))
