@@ -156,7 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = _cmd(sub, "live", "synthesis.live.server:cmd_live",
              "serve the live page: speak into a browser and watch the face follow (docs/live.md)")
     p.add_argument("corpus", metavar="CORPUS", help="the corpus whose aam.npz draws the face")
-    p.add_argument("model", metavar="MODEL", help="a SW-DNN model file trained for that AAM")
+    p.add_argument("model", metavar="MODEL", help="a SW-DNN model file trained for that AAM: the page's default")
+    p.add_argument("--model", dest="other_model", action="append", metavar="NAME=MODEL",
+                   help="another SW-DNN (another look-ahead, say) the page offers as a choice (repeat)")
     p.add_argument("--bind", default="127.0.0.1:8766", metavar="HOST:PORT",
                    help="address to listen on; loopback by default (a public demo goes behind a TLS proxy)")
     p.add_argument("--max-sessions", type=int, default=32, help="live sessions at once; the next is refused")

@@ -38,13 +38,15 @@ async def running(server):
         await runner.cleanup()
 
 
-async def good_client(base: str, audio: np.ndarray, *, chunk: int = CHUNK, pace: float = 1.0) -> dict:
-    """Stream ``audio`` at ``pace`` x real time in 20 ms chunks; return the frames received and the close."""
+async def good_client(base: str, audio: np.ndarray, *, chunk: int = CHUNK, pace: float = 1.0,
+                      model: str | None = None) -> dict:
+    """Stream ``audio`` at ``pace`` x real time in 20 ms chunks (to ``model``, else the server's default);
+    return the frames received and the ready message."""
     import aiohttp
 
     frames = []
     async with aiohttp.ClientSession() as http, http.ws_connect(base.replace("http", "ws") + "/ws") as ws:
-        await ws.send_json({"type": "start", "rate": RATE})
+        await ws.send_json({"type": "start", "rate": RATE, **({"model": model} if model else {})})
         ready = json.loads((await ws.receive(timeout=60)).data)
         assert ready["type"] == "ready", ready
 

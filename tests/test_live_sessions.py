@@ -190,3 +190,42 @@ def test_the_server_refuses_a_model_of_another_aam(live, corpus_with_another_aam
     other = corpus_with_another_aam(live["corpus"].root)
     with pytest.raises(LiveError, match="trained for another AAM"):
         load_server(other, live["path"])
+
+
+def test_a_server_offers_several_models_each_session_streams_its_own(live, tmp_path):
+    """`live CORPUS MODEL --model NAME=OTHER`: a session asks for a model by name; its frames are that model's,
+    its ready message and /stats give each model's look-ahead, and an unknown name is refused by name."""
+    from swdnn.network import SWDNNConfig
+    from swdnn.train import TrainConfig
+    from synthesis.live.server import load_server
+    from synthesis.models.swdnn import SWDNNModel
+
+    short = SWDNNModel(SWDNNConfig(hidden=32, layers=1, audio_shift=11, visual_shift=1), TrainConfig(epochs=2),
+                       device="cpu").fit(live["corpus"])
+    short.save(tmp_path / "short.pt")
+    server = load_server(live["corpus"].root, live["path"], others=[f"quick={tmp_path / 'short.pt'}"])
+    audio = live["audio"][: int(1.5 * RATE)]
+
+    async def scenario():
+        async with running(server) as base:
+            a, b = await asyncio.gather(good_client(base, audio), good_client(base, audio, model="quick"))
+            refused = await bad_client(base, lambda ws: _start_unknown(ws))
+            return a, b, refused, await stats(base)
+
+    a, b, refused, after = asyncio.run(scenario())
+    assert a["ready"]["model"] == "SW-DNN" and b["ready"]["model"] == "quick"
+    assert b["ready"]["lookahead_ms"] == round(short.lookahead_ms, 1) < a["ready"]["lookahead_ms"]
+    for got, model in ((a, live["model"]), (b, short)):
+        expected = model.predict(audio.astype(np.float32) / 32768, RATE)
+        n = len(got["frames"])
+        assert n > 0.8 * len(expected) and np.abs(got["frames"] - expected[:n]).max() < 1e-2 * np.abs(expected).max()
+    assert refused == (1003, "no model 'nobody'; this server has SW-DNN, quick")
+    assert after["lookahead_ms"] == a["ready"]["lookahead_ms"]  # the default's
+    assert [(m["name"], m["default"]) for m in after["models"]] == [("SW-DNN", True), ("quick", False)]
+    assert after["models"][1]["lookahead_ms"] == b["ready"]["lookahead_ms"]
+
+
+async def _start_unknown(ws):
+    await ws.send_json({"type": "start", "rate": RATE, "model": "nobody"})
+    msg = await ws.receive(timeout=10)
+    return ws.close_code, msg.extra

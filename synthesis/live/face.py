@@ -24,7 +24,7 @@ def mouth_points(names: list[str]) -> dict[str, list[int]]:
 
 
 def face_payload(aam, *, landmark_names: list[str] | None, fps: float, rate: int, lookahead_ms: float,
-                 model: str) -> tuple[bytes, bytes]:
+                 model: str, models: list[dict] | None = None) -> tuple[bytes, bytes]:
     """(``face.json``, ``face.bin``) of an AAM: the description with the blob's layout, and the blob."""
     d = aam.drawing_model()
     names = list(landmark_names) if landmark_names and len(landmark_names) == aam.n_landmarks_ else \
@@ -44,6 +44,7 @@ def face_payload(aam, *, landmark_names: list[str] | None, fps: float, rate: int
     doc = {
         "format": 1, "model": model, "aam_hash": aam.hash, "fps": fps, "rate": rate,
         "lookahead_ms": round(lookahead_ms, 1), "n_params": aam.n_params, "canvas": [w, h],
+        "models": models or [{"name": model, "lookahead_ms": round(lookahead_ms, 1)}],
         "box": [x0, y0, x1 - x0, y1 - y0], "basis_scale": scale.astype(np.float64).tolist(),
         "mesh_ref": np.round(d["mesh_ref"].astype(np.float64), 4).tolist(),
         "mesh_mean": np.round(d["mesh_mean"].astype(np.float64), 4).tolist(),

@@ -40,21 +40,33 @@ class LiveError(ValueError):
 
 
 class LiveServer:
-    """The state of one server process: the model, the AAM, the sessions, the counters."""
+    """The state of one server process: the models, the AAM, the sessions, the counters.
 
-    def __init__(self, model, aam, *, landmark_names=None, limits: Limits = Limits()):
-        if model.kind != "swdnn" or not hasattr(model, "stream"):
-            raise LiveError(f"the live page needs a streaming model (SW-DNN), got a {model.kind!r} model")
-        if model.aam_hash != aam.hash:
-            raise LiveError(f"the model was trained for another AAM (hash {model.aam_hash[:12]}), "
-                            f"the corpus's is {aam.hash[:12]}")
-        self.model, self.aam, self.limits = model, aam, limits
+    ``model`` is the default; ``others`` (name -> model) are the other choices the page offers, each
+    with its own look-ahead (a user can hear and see the difference). All draw the same AAM.
+    """
+
+    def __init__(self, model, aam, *, landmark_names=None, limits: Limits = Limits(), name: str = "SW-DNN",
+                 others: dict | None = None):
+        self.models = {name: model, **(others or {})}
+        for n, m in self.models.items():
+            if m.kind != "swdnn" or not hasattr(m, "stream"):
+                raise LiveError(f"{n}: the live page needs a streaming model (SW-DNN), got a {m.kind!r} model")
+            if m.aam_hash != aam.hash:
+                raise LiveError(f"{n}: the model was trained for another AAM (hash {m.aam_hash[:12]}), "
+                                f"the corpus's is {aam.hash[:12]}")
+            if m.frontend.rate != model.frontend.rate or m.fps != model.fps:
+                raise LiveError(f"{n}: its front end ({m.frontend.rate} Hz, {m.fps} fps) differs from the default "
+                                f"model's ({model.frontend.rate} Hz, {model.fps} fps)")
+        self.model, self.default, self.aam, self.limits = model, name, aam, limits
         self.names = landmark_names
         self.rate = model.frontend.rate  # the page captures at the front end's rate: no resampling
-        self.lookahead_ms = model.stream(self.rate).lookahead_ms()
-        model.predict(np.zeros(self.rate, np.float32), self.rate)  # imports, filterbank, first pass: not in a session
-        self.face_json, self.face_bin = face_payload(aam, landmark_names=landmark_names, fps=model.fps,
-                                                     rate=self.rate, lookahead_ms=self.lookahead_ms, model="SW-DNN")
+        self.lookahead_ms = model.lookahead_ms
+        for m in self.models.values():
+            m.predict(np.zeros(self.rate, np.float32), self.rate)  # imports, filterbank, first pass: not in a session
+        self.face_json, self.face_bin = face_payload(
+            aam, landmark_names=landmark_names, fps=model.fps, rate=self.rate, lookahead_ms=self.lookahead_ms,
+            model=name, models=[{"name": n, "lookahead_ms": round(m.lookahead_ms, 1)} for n, m in self.models.items()])
         self.latency = LatencyHistogram()
         self.frames = 0  # frames sent to pages since the start
         self.refused = 0
@@ -86,7 +98,7 @@ class LiveServer:
         return app
 
     async def _start(self, app) -> None:
-        self.batcher = Batcher(self.model, on_step=self._on_step)
+        self.batcher = Batcher(on_step=self._on_step)
         self._batcher_task = asyncio.get_running_loop().create_task(self.batcher.run())
 
     async def _stop(self, app) -> None:
@@ -113,6 +125,8 @@ class LiveServer:
             "sessions": len(self.batcher.sessions) if self.batcher else 0, "frames": self.frames,
             "latency_ms_p50": p50, "latency_ms_p95": p95, "latency_reports": self.latency.n,
             "lookahead_ms": round(self.lookahead_ms, 1), "max_sessions": self.limits.max_sessions,
+            "models": [{"name": n, "lookahead_ms": round(m.lookahead_ms, 1), "default": n == self.default}
+                       for n, m in self.models.items()],
             "refused": self.refused, "closed_by_server": self.closed_by_server,
             "batches": self.batcher.steps if self.batcher else 0, "busy_s": round(self.busy_s, 3),
             "mean_batch_rows": round(self.batch_rows / self.batcher.steps, 2) if self.batcher and self.batcher.steps else None,
@@ -136,7 +150,8 @@ class LiveServer:
             batcher.sessions.add(session)
             writer = asyncio.get_running_loop().create_task(self._writer(ws, session))
             await ws.send_json({"type": "ready", "session": session.sid, "fps": self.model.fps, "rate": session.rate,
-                                "lookahead_ms": round(self.lookahead_ms, 1), "n_params": self.aam.n_params})
+                                "model": session.model_name, "lookahead_ms": round(session.model.lookahead_ms, 1),
+                                "n_params": self.aam.n_params})
             async for msg in ws:
                 if session.closed:
                     break
@@ -175,7 +190,10 @@ class LiveServer:
         if start.get("type") != "start" or not isinstance(rate, int) or not self.limits.min_rate <= rate <= self.limits.max_rate:
             raise ClientError(UNSUPPORTED, f'the first message must be {{"type": "start", "rate": HZ}} with HZ an '
                                            f'integer in [{self.limits.min_rate}, {self.limits.max_rate}]')
-        return Session(self._next_sid, self.model, rate, self.limits)
+        name = start.get("model", self.default)
+        if name not in self.models:
+            raise ClientError(UNSUPPORTED, f"no model {str(name)[:40]!r}; this server has {', '.join(self.models)}")
+        return Session(self._next_sid, self.models[name], rate, self.limits, model_name=name)
 
     def _control(self, session: Session, text: str) -> None:
         msg = _json_object(text)
@@ -222,8 +240,12 @@ class LiveServer:
         if not body:
             raise web.HTTPBadRequest(text="no sound file in the request body")
         name = Path(request.query.get("name", "sound")).name[:80] or "sound"
+        model = self.models.get(request.query.get("model", self.default))
+        if model is None:
+            raise web.HTTPBadRequest(text=f"no model {request.query['model'][:40]!r}; this server has {', '.join(self.models)}")
         try:
-            result = await asyncio.get_running_loop().run_in_executor(self._file_pool, self._predict_file, body, name)
+            result = await asyncio.get_running_loop().run_in_executor(self._file_pool, self._predict_file, body, name,
+                                                                      model)
         except ValueError as exc:
             raise web.HTTPBadRequest(text=f"{name}: {exc}") from None
         fid = secrets.token_urlsafe(12)
@@ -237,7 +259,7 @@ class LiveServer:
                                   "n_params": params.shape[1], "duration_s": result["duration_s"],
                                   "params": np.round(params.astype(np.float64), 4).tolist()})
 
-    def _predict_file(self, body: bytes, name: str) -> dict:
+    def _predict_file(self, body: bytes, name: str, model) -> dict:
         from synthesis.media import MediaError, read_audio
 
         with tempfile.TemporaryDirectory(prefix="live-file-") as tmp:
@@ -250,7 +272,7 @@ class LiveServer:
         duration = len(samples) / rate
         if duration > MAX_FILE_SECONDS:
             raise ValueError(f"{duration:.0f} s of audio; the page takes at most {MAX_FILE_SECONDS:.0f} s")
-        params = self.model.predict(samples, rate)
+        params = model.predict(samples, rate)
         return {"name": name, "samples": samples, "rate": rate, "params": np.asarray(params, np.float32),
                 "duration_s": round(duration, 3), "mp4": None}
 
@@ -301,18 +323,26 @@ def parse_bind(bind: str) -> tuple[str, int]:
     return host.strip("[]") or "127.0.0.1", int(port)
 
 
-def load_server(corpus_dir, model_path, *, limits: Limits = Limits()) -> LiveServer:
+def load_server(corpus_dir, model_path, *, others: list[str] = (), limits: Limits = Limits()) -> LiveServer:
+    """The server of ``model_path`` (the default, named SW-DNN) and ``others`` (``NAME=MODEL`` or ``MODEL``,
+    named by the file's stem)."""
     from synthesis.features.aam import AAM
     from synthesis.corpus import Corpus
-    from synthesis.models import load_model
+    from synthesis.models import load_model, parse_named_models
 
     corpus = Corpus(corpus_dir)
     aam = AAM.load(corpus.aam_path)
     model = load_model(model_path)
+    extra = {}
+    for name, path in parse_named_models(list(others)):
+        name = name or Path(path).stem
+        if name in extra or name == "SW-DNN":
+            raise LiveError(f"--model {path}: the name {name!r} is taken; name it with NAME=MODEL")
+        extra[name] = load_model(path)
     try:
-        return LiveServer(model, aam, landmark_names=corpus.meta.get("landmark_names"), limits=limits)
+        return LiveServer(model, aam, landmark_names=corpus.meta.get("landmark_names"), limits=limits, others=extra)
     except LiveError as exc:
-        raise LiveError(f"{model_path}: {exc}") from None
+        raise LiveError(f"{model_path}: {exc}" if str(exc).startswith("SW-DNN:") else str(exc)) from None
 
 
 def cmd_live(args) -> int:
@@ -324,8 +354,10 @@ def cmd_live(args) -> int:
     host, port = parse_bind(args.bind)
     if args.max_sessions < 1:
         raise LiveError(f"--max-sessions {args.max_sessions} must be at least 1")
-    server = load_server(args.corpus, args.model, limits=Limits(max_sessions=args.max_sessions))
-    print(f"live: http://{host}:{port}/  (look-ahead {server.lookahead_ms:.0f} ms, at most {args.max_sessions} "
+    server = load_server(args.corpus, args.model, others=args.other_model or [],
+                         limits=Limits(max_sessions=args.max_sessions))
+    looks = ", ".join(f"{n} {m.lookahead_ms:.0f} ms" for n, m in server.models.items())
+    print(f"live: http://{host}:{port}/  (look-ahead {looks}; at most {args.max_sessions} "
           f"sessions, {torch.get_num_threads()} torch threads); Ctrl-C stops", flush=True)
     web.run_app(server.app(), host=host, port=port, print=None, access_log=None, shutdown_timeout=2)
     return 0

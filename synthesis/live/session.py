@@ -49,8 +49,9 @@ class Limits:
 class Session:
     """One live stream: its audio not yet analysed, its predictor, its counters."""
 
-    def __init__(self, sid: int, model, rate: int, limits: Limits):
+    def __init__(self, sid: int, model, rate: int, limits: Limits, *, model_name: str = "SW-DNN"):
         self.sid, self.rate, self.limits = sid, int(rate), limits
+        self.model, self.model_name = model, model_name
         self.stream = model.stream(self.rate)
         self.fps = model.fps
         self.pending: list[np.ndarray] = []
@@ -108,12 +109,13 @@ class Session:
 
 
 class Batcher:
-    """One worker thread that runs the network for every session at once (see the module docstring)."""
+    """One worker thread that runs the network for every session at once (see the module docstring): one
+    forward pass per model that has sessions with new audio."""
 
-    def __init__(self, model, *, on_step=None):
+    def __init__(self, *, on_step=None):
         from swdnn.network import predict_windows
 
-        self.model, self._predict = model, predict_windows
+        self._predict = predict_windows
         self.sessions: set[Session] = set()
         self._wake = asyncio.Event()
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="live-batch")
@@ -147,18 +149,21 @@ class Batcher:
                 fed.append((s, s.stream.feed(audio)))
             except Exception as exc:  # one stream's trouble never stops the others
                 results.append((s, None, ClientError(UNSUPPORTED, f"audio could not be analysed ({exc})")))
-        if fed:
-            inputs = np.concatenate([x for _, x in fed])
-            windows = self._predict(self.model.net_, inputs)
+        by_model: dict[int, list] = {}
+        for s, x in fed:
+            by_model.setdefault(id(s.model), []).append((s, x))
+        for group in by_model.values():
+            inputs = np.concatenate([x for _, x in group])
+            windows = self._predict(group[0][0].model.net_, inputs)
             at = 0
-            for s, x in fed:
+            for s, x in group:
                 mine, at = windows[at:at + len(x)], at + len(x)
                 try:
                     results.append((s, s.stream.take(mine), None))
                 except Exception as exc:
                     results.append((s, None, ClientError(UNSUPPORTED, f"prediction failed ({exc})")))
-            if self.on_step is not None:
-                self.on_step(len(fed), len(inputs), time.perf_counter() - t0)
+        if fed and self.on_step is not None:
+            self.on_step(len(fed), sum(len(x) for _, x in fed), time.perf_counter() - t0)
         self.steps += 1
         return results
 

@@ -27,7 +27,16 @@ async function loadFace() {
   renderer = new FaceGL(canvas, face, blob);
   rest = new Float32Array(face.n_params);
   canvas.dataset.restMouth = show(rest, -1).toFixed(2);
-  $("lookahead").textContent = Math.round(face.lookahead_ms);
+  const choice = $("live-model");
+  for (const m of face.models) {
+    const option = new Option(`${m.name} (look-ahead ${Math.round(m.lookahead_ms)} ms)`, m.name, false, m.name === face.model);
+    option.dataset.lookahead = m.lookahead_ms;
+    choice.add(option);
+  }
+  $("live-model-choice").hidden = face.models.length < 2;
+  const chosen = () => { $("lookahead").textContent = Math.round(choice.selectedOptions[0].dataset.lookahead); };
+  choice.addEventListener("change", chosen);
+  chosen();
   // for tests and the curious: draw any parameter vector
   window.liveFace = { draw: (y) => show(Float32Array.from(y), -2), nParams: face.n_params };
 }
@@ -60,7 +69,7 @@ class Live {
     const scheme = location.protocol === "https:" ? "wss:" : "ws:";
     this.ws = new WebSocket(`${scheme}//${location.host}/ws`);
     this.ws.binaryType = "arraybuffer";
-    this.ws.onopen = () => this.ws.send(JSON.stringify({ type: "start", rate: this.rate }));
+    this.ws.onopen = () => this.ws.send(JSON.stringify({ type: "start", rate: this.rate, model: $("live-model").value }));
     this.ws.onmessage = (e) => this.message(e);
     this.ws.onclose = (e) => this.closed(e);
     this.node.port.onmessage = (e) => this.captured(e.data);
@@ -91,7 +100,8 @@ class Live {
       if (msg.type === "ready") {
         this.ready = true;
         this.fps = msg.fps;
-        status(`Listening: session ${msg.session}`);
+        status(`Listening: session ${msg.session}, ${msg.model} (look-ahead ${Math.round(msg.lookahead_ms)} ms)`);
+        $("live-model").disabled = true;
         startButton.textContent = "Stop";
         startButton.disabled = false;
       }
@@ -149,6 +159,7 @@ class Live {
     this.ctx.close();
     startButton.textContent = "Start the microphone";
     startButton.disabled = false;
+    $("live-model").disabled = false;
     show(rest, -1);
   }
 }
@@ -175,7 +186,8 @@ async function animateFile(file) {
   if (live && live.running) live.stop();
   $("file-status").textContent = `Predicting ${file.name}…`;
   $("file-downloads").hidden = true;
-  const resp = await fetch(`/file?name=${encodeURIComponent(file.name)}`, { method: "POST", body: file });
+  const model = encodeURIComponent($("live-model").value);
+  const resp = await fetch(`/file?name=${encodeURIComponent(file.name)}&model=${model}`, { method: "POST", body: file });
   if (!resp.ok) { $("file-status").textContent = await resp.text(); return; }
   const result = await resp.json();
   fileTrack = { fps: result.fps, params: result.params.map((p) => Float32Array.from(p)) };
