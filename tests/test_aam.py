@@ -224,3 +224,26 @@ def test_a_format_1_file_without_mesh_margin_still_loads_with_its_hash(tmp_path)
     # with no canvas frame of its own it draws over the mean frame at the mean pose, as it always did
     mean_pose = old.mean_shape_[: old.n_landmarks_]
     assert np.array_equal(loaded.render(y), old.render(y, frame=old.mean_frame_, landmarks=mean_pose))
+
+
+def test_onto_a_sentences_own_reference_the_face_takes_its_colour_from_the_reference_not_the_frames_seam(trained, unseen):
+    """The reference already carries the recording's light, so nothing of the frame's margin band is spread over
+    the cheeks: the lower face is the reference plus the motion whatever surrounds it, and without a reference
+    (the canvas's, drawn over another recording) the colour is still matched to the frame."""
+    import cv2
+
+    frames, lms = unseen
+    reference = trained.reference_of(frames[:4], lms[:4])
+    frame, lm = frames[8], lms[8]
+    y = trained.encode(frame, lm, reference)
+    darker = (frame.astype(int) - 20).clip(0, 255).astype(np.uint8)
+    as_lit = trained.render(y, frame=frame, landmarks=lm, reference=reference).astype(np.float32)
+    dim = trained.render(y, frame=darker, landmarks=lm, reference=reference).astype(np.float32)
+    placed = trained.placed(y[None], lm[None], reference)[0]
+    hull = np.zeros(frame.shape[:2], np.uint8)
+    cv2.fillConvexPoly(hull, cv2.convexHull(placed.round().astype(np.int32)), 1)
+    hull = cv2.erode(hull, np.ones((9, 9), np.uint8)).astype(bool)  # where the face is opaque
+    assert np.abs(as_lit - dim)[hull].max() <= 1  # the same lower face over either frame
+    assert psnr(as_lit.astype(np.uint8), frame, trained.mesh_mask(lm)) > 30  # and its own frame's, near enough
+    canvas_ref = trained.render(trained.encode(frame, lm), frame=darker, landmarks=lm).astype(np.float32)
+    assert float((as_lit - canvas_ref)[hull].mean()) > 15  # no reference: matched to the darker frame's light

@@ -621,7 +621,8 @@ class AAM:
                 if j not in poses:
                     poses = {j: _invert(self.align(landmarks[j]))}  # frame <- reference
                     background = self._check_frame(frames[j], self.frame_size)
-                yield self._warp(tex_img, _apply(shp.astype(np.float64), poses[j]), background, feather=True)
+                yield self._warp(tex_img, _apply(shp.astype(np.float64), poses[j]), background, feather=True,
+                                 match_light=reference is None)
 
     def paint(self, texture: np.ndarray, shape: np.ndarray, background: np.ndarray | None = None) -> np.ndarray:
         """Warp a shape-free texture (n_pix * 3,) onto a mesh ``shape`` (points + hull, 2; canvas px), opaque,
@@ -657,11 +658,12 @@ class AAM:
         return out.astype(np.uint8).reshape(len(y), ry1 - ry0, rx1 - rx0, 3)
 
     def _warp(self, tex_img: np.ndarray, shape: np.ndarray, background: np.ndarray | None = None, *,
-              feather: bool = False) -> np.ndarray:
+              feather: bool = False, match_light: bool = True) -> np.ndarray:
         """Piecewise-affine warp of a reference-box texture image onto ``shape`` (points + hull, 2; px).
 
         Drawn over ``background`` (default the mean frame), opaque (``feather=False``: what the
-        reconstruction is measured on) or with its edge feathered into the background.
+        reconstruction is measured on) or with its edge feathered into the background, and with
+        ``match_light`` its colour matched to the background's (:meth:`_match_seam`).
         """
         import cv2
 
@@ -686,22 +688,27 @@ class AAM:
         if not feather:
             cv2.copyTo(warped, inside, region)
             return canvas
-        warped, alpha = self._match_seam(warped, region, inside, shape)
+        warped, alpha = self._match_seam(warped, region, inside, shape, match_light=match_light)
         region[:] = (warped * alpha[..., None] + region * (1 - alpha[..., None]) + 0.5).astype(np.uint8)
         return canvas
 
     SEAM_CLIP = 30.0  # grey levels: a larger difference at the mesh edge is a shape mismatch, not light
 
-    def _match_seam(self, warped: np.ndarray, background: np.ndarray, inside: np.ndarray, shape: np.ndarray):
+    def _match_seam(self, warped: np.ndarray, background: np.ndarray, inside: np.ndarray, shape: np.ndarray, *,
+                    match_light: bool = True):
         """The warped mesh matched to the frame it is drawn into: (colour-matched (h, w, 3) float32, opacity (h, w)).
 
-        Colour: the difference frame - mesh over the mesh's margin band (the surround of the lower face,
-        which the frame shows too) is spread smoothly over the whole mesh and added to it: a membrane
-        correction in the manner of Poisson image editing, so a recording whose light or skin tone differs
-        from the predicted texture's (GRID's sessions differ) shows no edge; the mesh keeps all its own
-        detail. Opacity: 0 outside, rising smoothly across the margin band to 1 at the landmarks' hull, so
-        the lower face itself is fully drawn and its surround (cheek, neck, background, which depend on
-        the head's turn) comes mostly from the frame.
+        Colour (``match_light``): the difference frame - mesh over the mesh's margin band (the surround of
+        the lower face, which the frame shows too) is spread smoothly over the whole mesh and added to it:
+        a membrane correction in the manner of Poisson image editing, so a recording whose light or skin
+        tone differs from the texture's shows no edge; the mesh keeps all its own detail. That is for a
+        face whose light is not the frame's own: a whole face predicted as the sessions' average, or the
+        canvas's reference over another recording. A sentence's own reference already carries its light,
+        and there the band's difference would be the condition's own jaw line against the recording's,
+        spread over the cheeks as a colour that differs between conditions: so none is added.
+        Opacity: 0 outside, rising smoothly across the margin band to 1 at the landmarks' hull, so the
+        lower face itself is fully drawn and its surround (cheek, neck, background, which depend on the
+        head's turn) comes mostly from the frame.
         """
         import cv2
 
@@ -709,6 +716,10 @@ class AAM:
         radius = float(np.sqrt(((lm - lm.mean(0)) ** 2).sum(1).mean()))  # px
         margin = max(self.config.margin * radius, 2.0)  # px: the band between the landmarks' hull and the mesh edge
         dist = cv2.distanceTransform(np.pad(inside, 1), cv2.DIST_L2, 3)[1:-1, 1:-1]  # px to the nearest outside pixel
+        t = np.clip((dist - 0.5) / margin, 0, 1)
+        alpha = t * t * (3 - 2 * t)  # smoothstep: no visible kink where the fade begins or ends
+        if not match_light:
+            return warped.astype(np.float32), alpha
         band = ((dist > 0) & (dist <= margin)).astype(np.float32)
         diff = np.clip(background.astype(np.float32) - warped, -self.SEAM_CLIP, self.SEAM_CLIP) * band[..., None]
         # The correction is smooth (sigma of a third of the face's radius), so it is computed at 1/f of the
@@ -723,8 +734,7 @@ class AAM:
                                borderType=cv2.BORDER_CONSTANT)
         correction = num / np.maximum(den, 1e-6)[..., None]
         matched = warped + (correction if f == 1 else cv2.resize(correction, (w, h), interpolation=cv2.INTER_LINEAR))
-        t = np.clip((dist - 0.5) / margin, 0, 1)
-        return matched, t * t * (3 - 2 * t)  # smoothstep: no visible kink where the fade begins or ends
+        return matched, alpha
 
     def _triangle_ids(self, shape: np.ndarray):
         """1 + the index of the triangle covering each pixel centre of ``shape``'s bounding box (0: outside)."""
