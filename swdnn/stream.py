@@ -47,17 +47,19 @@ def shortest_lookahead_ms(*, visual_window: int, fps: float, mfcc_rate: float = 
 def shifts_for(target_ms: float, *, audio_window: int, visual_window: int, fps: float, mfcc_rate: float = 100,
                analysis_ms: float = 0.0) -> tuple[int, int]:
     """(audio_shift, visual_shift) that bring :func:`lookahead_ms` plus the analysis window's ``analysis_ms``
-    to at most ``target_ms``, moving as little as it takes: (0, 0), the centred windows, where they already
-    do; the visual window stays centred unless the target is below its floor. A target below every floor is
-    refused, the floors in the message."""
+    to at most ``target_ms`` in whole milliseconds (the centred 198.3 ms of the paper's windows at 30 fps is
+    "198 ms"), moving as little as it takes: (0, 0), the centred windows, where they already do; the visual
+    window stays centred unless the target is below its floor. A target below every floor is refused, the
+    floor in the message."""
     kw = dict(audio_window=audio_window, visual_window=visual_window, fps=fps, mfcc_rate=mfcc_rate)
     half = (visual_window - 1) // 2
+    allowed = target_ms + 0.5  # ms: a figure that rounds to the target meets it
     for visual_shift in (0, half):
         floor = shortest_lookahead_ms(visual_window=visual_window, fps=fps, mfcc_rate=mfcc_rate,
                                       visual_shift=visual_shift) + analysis_ms
-        if target_ms >= floor - 1e-9:
+        if floor < allowed:
             unshifted = lookahead_ms(**kw, visual_shift=visual_shift) + analysis_ms
-            return max(0, int(np.ceil((unshifted - target_ms) * mfcc_rate / 1000.0 - 1e-9))), visual_shift
+            return max(0, int(np.ceil((unshifted - allowed) * mfcc_rate / 1000.0 + 1e-9))), visual_shift
     raise ValueError(f"a look-ahead of {target_ms:g} ms is below the {floor:.1f} ms that any video frame at {fps:g} fps "
                      "needs (the audio must reach half a frame past it before the frame is sure to exist)")
 

@@ -182,6 +182,17 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "search":
             p.add_argument("--trials", type=int, default=20)
 
+    p = _cmd(esub, "lookahead", "synthesis.objective.lookahead:cmd_lookahead",
+             "what a shorter look-ahead costs: one SW-DNN per look-ahead, scored on the test split as Table 2")
+    p.add_argument("corpus", metavar="CORPUS")
+    p.add_argument("--lookahead-ms", default="0,40,80,120,160,198", metavar="MS,MS",
+                   help="look-aheads to train (below what any frame needs: trained at that floor)")
+    p.add_argument("--epochs", type=int, default=5, help="epochs per model (Table 1's budget)")
+    p.add_argument("--lr", type=float, default=0.1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--model", action="append", metavar="NAME=MODEL",
+                   help="a reference scored the same way (the frame-wise DNN, the HMMI; repeat)")
+    p.add_argument("--out", default=None, metavar="DIR", help="results folder (default: CORPUS/experiments/lookahead)")
     p = _cmd(esub, "faces", "synthesis.objective.faces:cmd_faces",
              "outside the mouth: cheek colour against GT, its flicker and lip sharpness of every condition's clips")
     p.add_argument("corpus", metavar="CORPUS")

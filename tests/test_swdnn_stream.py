@@ -63,10 +63,11 @@ def test_a_shorter_look_ahead_shifts_the_windows_and_frames_come_out_that_much_s
     shift, vshift = shifts_for(target, **kw, analysis_ms=10)
     assert (vshift > 0) == moves_visual  # the visual window stays centred while that can meet the target
     look = lookahead_ms(**kw, audio_shift=shift, visual_shift=vshift) + 10
-    # the smallest shift that meets the target: one frame less would miss it
-    assert look <= target + 1e-9
-    assert shift == 0 or lookahead_ms(**kw, audio_shift=shift - 1, visual_shift=vshift) + 10 > target
+    # the smallest shift that meets the target in whole ms: one frame less would miss it
+    assert round(look) <= target
+    assert shift == 0 or round(lookahead_ms(**kw, audio_shift=shift - 1, visual_shift=vshift) + 10) > target
     assert shifts_for(target + 1000, **kw) == (0, 0)  # the centred windows already meet a longer one
+    assert shifts_for(198, **{**kw, "visual_window": 3}, analysis_ms=10) == (0, 0)  # the paper's 198.3 ms is "198"
     net, norm = net_and_norm(audio_window=32, visual_window=visual_window, audio_shift=shift, visual_shift=vshift)
     stream = StreamingPredictor(net, norm)
     waits = []  # per frame: the time of the last MFCC frame pushed before it came out, less its own time
