@@ -1,7 +1,7 @@
 // The live page: the face (face-gl.js), the microphone streamed to /ws, the latency, and file mode.
 import { FaceGL } from "./face-gl.js";
 
-const CHUNK_MS = 20; // audio per WebSocket message
+const CHUNK_MS = 8; // audio per WebSocket message: one AudioWorklet render quantum (128 frames) at 16 kHz
 const $ = (id) => document.getElementById(id);
 const canvas = $("live-face");
 const startButton = $("live-start");
@@ -47,6 +47,7 @@ class Live {
     this.offsets = []; // performance.now() - (its last sample's time) for the recent chunks, ms
     this.origin = undefined;
     this.levels = new Map(); // chunk index -> RMS level, dBFS
+    this.sentAt = new Map(); // chunk index -> performance.now() when it was sent
     this.latest = null; // the newest frame not yet painted: {index, y}
     this.pendingReport = [];
     this.recent = [];
@@ -91,7 +92,11 @@ class Live {
     for (let i = 0; i < x.length; i++) sum += x[i] * x[i];
     this.levels.set(index, 10 * Math.log10(sum / x.length / 32768 / 32768 + 1e-12));
     this.levels.delete(index - 500);
-    if (this.ready && this.ws.readyState === WebSocket.OPEN) this.ws.send(pcm);
+    if (this.ready && this.ws.readyState === WebSocket.OPEN) {
+      this.ws.send(pcm);
+      this.sentAt.set(index, performance.now());
+      this.sentAt.delete(index - 500);
+    }
   }
 
   message(e) {
@@ -100,6 +105,7 @@ class Live {
       if (msg.type === "ready") {
         this.ready = true;
         this.fps = msg.fps;
+        this.lookahead = msg.lookahead_ms;
         status(`Listening: session ${msg.session}, ${msg.model} (look-ahead ${Math.round(msg.lookahead_ms)} ms)`);
         $("live-model").disabled = true;
         startButton.textContent = "Stop";
@@ -110,7 +116,7 @@ class Live {
     const head = new Uint32Array(e.data, 0, 3);
     const [first, count, dims] = head;
     const last = first + count - 1;
-    this.latest = { index: last, y: new Float32Array(e.data, 12 + (count - 1) * dims * 4, dims) };
+    this.latest = { index: last, y: new Float32Array(e.data, 12 + (count - 1) * dims * 4, dims), arrived: performance.now() };
   }
 
   paint() {
@@ -131,12 +137,25 @@ class Live {
         const sorted = [...this.recent].sort((a, b) => a - b);
         $("live-latency").textContent = String(Math.round(sorted[sorted.length >> 1]));
         window.liveLog.push({ frame: f.index, time_s: f.index / this.fps, mouth,
-                              level_db: this.levels.get(ci), latency_ms: latency });
+                              level_db: this.levels.get(ci), latency_ms: latency, ...this.stages(sample, f.arrived, now) });
         if (window.liveLog.length > 20000) window.liveLog.splice(0, 10000);
       }
       this.painted++;
     }
     requestAnimationFrame((t) => this.paint(t));
+  }
+
+  // The latency's stages for a frame whose sound is at `sample`: the model's look-ahead (the last sound it
+  // needs), then the wait for the end of the chunk holding that sound, the chunk's delivery to the page
+  // after its last sample was captured, the network and the server to the frame's message, and the paint.
+  stages(sample, arrived, painted) {
+    const needed = sample + Math.ceil(this.lookahead / 1000 * this.rate);
+    const chunk = Math.floor(needed / this.chunk);
+    const end = this.origin + (chunk + 1) * this.chunk / this.rate * 1000; // when its last sample was captured
+    const sent = this.sentAt.get(chunk);
+    return { chunk_wait_ms: ((chunk + 1) * this.chunk - needed) / this.rate * 1000,
+             delivery_ms: sent === undefined ? null : sent - end,
+             server_ms: sent === undefined ? null : arrived - sent, paint_wait_ms: painted - arrived };
   }
 
   report() {
