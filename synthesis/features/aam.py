@@ -604,6 +604,9 @@ class AAM:
         params = self._check_params(params)
         if params.ndim != 2:
             raise AAMError(f"AAM parameters must be (frames, {self.n_params}), got shape {params.shape}")
+        # a face drawn onto the reference of the frame it is drawn over (a sentence's own, or the canvas's over
+        # the canvas) has that frame's light already; only whole faces and borrowed references need matching
+        match_light = not self.models_motion or (frames is not None and reference is None)
         if frames is None:
             if landmarks is not None:
                 raise AAMError("landmarks given without their frames")
@@ -622,7 +625,7 @@ class AAM:
                     poses = {j: _invert(self.align(landmarks[j]))}  # frame <- reference
                     background = self._check_frame(frames[j], self.frame_size)
                 yield self._warp(tex_img, _apply(shp.astype(np.float64), poses[j]), background, feather=True,
-                                 match_light=reference is None)
+                                 match_light=match_light)
 
     def paint(self, texture: np.ndarray, shape: np.ndarray, background: np.ndarray | None = None) -> np.ndarray:
         """Warp a shape-free texture (n_pix * 3,) onto a mesh ``shape`` (points + hull, 2; canvas px), opaque,
@@ -703,7 +706,8 @@ class AAM:
         a membrane correction in the manner of Poisson image editing, so a recording whose light or skin
         tone differs from the texture's shows no edge; the mesh keeps all its own detail. That is for a
         face whose light is not the frame's own: a whole face predicted as the sessions' average, or the
-        canvas's reference over another recording. A sentence's own reference already carries its light,
+        canvas's reference over another recording. A sentence's own reference already carries its light
+        (as the canvas's does over the canvas),
         and there the band's difference would be the condition's own jaw line against the recording's,
         spread over the cheeks as a colour that differs between conditions: so none is added.
         Opacity: 0 outside, rising smoothly across the margin band to 1 at the landmarks' hull, so the
