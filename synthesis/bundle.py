@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from synthesis.corpus import Corpus, choose_sentences  # noqa: F401 (choose_sentences: also for the tests)
+from synthesis.corpus import Corpus, choose_sentences
 from synthesis.media import atomic_path
 from synthesis.workers import stop_on_sigterm, worker_results
 

@@ -19,9 +19,10 @@ Three linear models, after Cootes, Edwards and Taylor (1998):
 (the similarity transform of its landmarks places the synthesised lower face), by default over the
 *canvas frame*, the one training frame whose aligned shape is nearest the mean shape. The mean of many
 frames is not a face one can draw on: on a real talker it is blurred by head motion and blinks. The
-seam is matched and feathered: the rendered mesh takes on the frame's light (a smooth colour offset
-learnt from the mesh margin) and fades into the frame across the margin, opaque inside the landmarks'
-hull.
+seam is feathered: the rendered mesh fades into the frame across the margin, opaque inside the landmarks'
+hull; where its light is not that frame's own (a whole face, a borrowed reference) it also takes on the
+frame's light, a smooth colour offset learnt from the mesh margin.
+
 **References and motion** (format 4). On a real talker most of a face's variance lies between
 sentences (the session's light, the head's turn, the skin), which no sound carries. So each sentence has
 a :class:`Reference`: its mean aligned shape and mean shape-free texture over its frames at rest (its

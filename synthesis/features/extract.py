@@ -144,7 +144,9 @@ def extract_features(root, *, workers: int | None = None, force: bool = False, p
     frontend = FrontEnd()
     if corpus.aam_path.is_file() and not force:
         aam = AAM.load(corpus.aam_path)
-        print(f"{corpus.aam_path}: kept ({aam.summary()}); --force rebuilds it", file=sys.stderr)
+        print(f"{corpus.aam_path}: kept ({aam.summary()}); --force rebuilds it"
+              + ("" if aam.models_motion else f" as a model of the speech motion from each sentence's reference "
+                                              f"(this one, format {aam.format_}, models whole faces)"), file=sys.stderr)
     else:
         t0 = time.time()
         aam = fit_aam(corpus, config, progress=progress)
