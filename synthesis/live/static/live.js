@@ -1,7 +1,7 @@
 // The live page: the face (face-gl.js), the microphone streamed to /ws, the latency, and file mode.
 import { FaceGL } from "./face-gl.js";
 
-const CHUNK_MS = 8; // audio per WebSocket message: one AudioWorklet render quantum (128 frames) at 16 kHz
+const CHUNK_MS = 20; // audio per WebSocket message (8 ms chunks measured no better: docs/live.md)
 const $ = (id) => document.getElementById(id);
 const canvas = $("live-face");
 const startButton = $("live-start");
