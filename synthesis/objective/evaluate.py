@@ -143,21 +143,27 @@ def training_mean(corpus: Corpus) -> np.ndarray:
     return np.asarray(total / count, dtype=np.float64)
 
 
-def predict_test_split(corpus: Corpus, models: dict[str, object], cache: Path) -> list[Sentence]:
-    """Ground truth and every model's prediction for each test sentence; predictions cached as .npy."""
-    from tqdm import tqdm
-
+def split_sentences(corpus: Corpus) -> list[Sentence]:
+    """The test split as :class:`Sentence` records: ground truth, speech frames, tracked landmarks (one row
+    per video frame) and the sentence's reference; no predictions yet."""
     from synthesis.render import sentence_reference
 
     sentences = []
-    ids = corpus.ids("test")
-    for utt in ids:
+    for utt in corpus.ids("test"):
         gt = corpus.visual(utt).astype(np.float64)
         phones = corpus.phones(utt)
         lm = corpus.landmarks(utt)
         lm = lm[np.minimum(np.arange(len(gt)), len(lm) - 1)]  # video and landmarks may be a frame short
         sentences.append(Sentence(utt, phones, gt, speech_frames(phones, len(gt), corpus.fps), landmarks=lm,
                                   reference=sentence_reference(corpus, utt)))
+    return sentences
+
+
+def predict_test_split(corpus: Corpus, models: dict[str, object], cache: Path) -> list[Sentence]:
+    """Ground truth and every model's prediction for each test sentence; predictions cached as .npy."""
+    from tqdm import tqdm
+
+    sentences = split_sentences(corpus)
     for name, model in models.items():
         folder = cache / _safe(name)
         folder.mkdir(parents=True, exist_ok=True)

@@ -26,24 +26,10 @@ from swdnn.train import TrainConfig, default_device, fit
 
 from synthesis.corpus import Corpus
 from synthesis.objective.evaluate import (Sentence, lip_distances, mean_se, sentence_correlation, sentence_mse,
-                                          speech_frames)
+                                          split_sentences)
 from synthesis.objective.experiments import ExperimentError, _first_mfccs, _load, _settings, run_cells
 
 DEFAULT_LOOKAHEADS = (0, 40, 80, 120, 160, 198)
-
-
-def test_sentences(corpus: Corpus) -> list[Sentence]:
-    """The test split as :class:`Sentence` records (ground truth, speech frames, tracked landmarks, reference)."""
-    from synthesis.render import sentence_reference
-
-    out = []
-    for utt in corpus.ids("test"):
-        gt = corpus.visual(utt).astype(np.float64)
-        lm = corpus.landmarks(utt)
-        out.append(Sentence(utt, corpus.phones(utt), gt, speech_frames(corpus.phones(utt), len(gt), corpus.fps),
-                            landmarks=lm[np.minimum(np.arange(len(gt)), len(lm) - 1)],
-                            reference=sentence_reference(corpus, utt)))
-    return out
 
 
 def scores(sentences: list[Sentence], name: str, aam, names: list[str]) -> dict:
@@ -69,7 +55,7 @@ def experiment_lookahead(corpus: Corpus, out: Path, *, lookaheads=DEFAULT_LOOKAH
     floor = shortest_lookahead_ms(visual_window=base.visual_window, fps=corpus.fps,
                                   visual_shift=(base.visual_window - 1) // 2) + analysis_ms
     aam, names = AAM.load(corpus.aam_path), list(corpus.meta["landmark_names"])
-    sentences = test_sentences(corpus)
+    sentences = split_sentences(corpus)
     test = {r_utt: rec for r_utt, rec in zip(corpus.ids("test"), corpus_recordings(corpus, "test", n_mfcc=base.n_mfcc))}
     tcfg = TrainConfig(epochs=epochs, lr=lr, seed=seed)
 
