@@ -150,3 +150,19 @@ def test_bench_render_times_the_render_command_and_clips_over_recorded_frames(ti
     r = bench(Corpus(tiny_features), frames=90, sentences=1)
     assert r["frames"] == 90 and r["render_fps"] > 0 and r["render_s"] > 0
     assert r["over_recorded_frames"] == len(Corpus(tiny_features).visual(Corpus(tiny_features).ids("test")[0]))
+
+
+def test_a_damaged_reference_is_refused_naming_the_file_and_what_to_do(tiny_features, tmp_path):
+    import shutil
+
+    from synthesis.corpus import Corpus
+    from synthesis.features.aam import AAMError
+    from synthesis.render import recorded_frames
+
+    root = tmp_path / "c"
+    shutil.copytree(tiny_features, root)
+    corpus = Corpus(root)
+    utt = corpus.ids("test")[0]
+    corpus.path(utt, "reference.npz").write_bytes(b"not a reference")
+    with pytest.raises(AAMError, match=rf"{utt}/reference.npz: not a sentence reference .* features CORPUS --force"):
+        recorded_frames(corpus, utt)
