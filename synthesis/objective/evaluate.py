@@ -227,14 +227,14 @@ def significance(rows: list[dict], anova_conditions: list[str], measure: str = "
     from scipy import stats
 
     per = {r["condition"]: np.asarray(r[f"_per_sentence_{measure}"]) for r in rows}
+    out: dict = {"measure": measure, "anova": None, "pairs": []}
     if any(not np.isfinite(v).all() for v in per.values()):
-        return {"anova": None, "pairs": []}
-    out: dict = {"anova": None, "pairs": []}
+        return out
     groups = [per[c] for c in anova_conditions if c in per]
     if len(groups) >= 2 and all(len(g) >= 2 for g in groups):
         f, p = stats.f_oneway(*groups)
         dof = (len(groups) - 1, sum(len(g) for g in groups) - len(groups))
-        out["anova"] = {"conditions": anova_conditions, "F": float(f), "p": float(p), "df": dof, "measure": measure}
+        out["anova"] = {"conditions": anova_conditions, "F": float(f), "p": float(p), "df": dof}
     pairs = list(itertools.combinations(per, 2))
     if pairs and all(len(per[a]) >= 2 for a in per):
         tests = [stats.ttest_rel(per[a], per[b]) for a, b in pairs]
@@ -444,7 +444,7 @@ def table2_markdown(rows: list[dict], gt_delta: float) -> str:
 
 def significance_markdown(sig: dict) -> str:
     lines = []
-    what = "lmd_px" if sig["anova"] and sig["anova"].get("measure") == "lmd_px" else "MSE"
+    what = "lmd_px" if sig.get("measure") == "lmd_px" else "MSE"
     if sig["anova"]:
         a = sig["anova"]
         lines.append(f"One-way ANOVA over per-sentence {what} ({', '.join(a['conditions'])}): "

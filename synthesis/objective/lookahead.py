@@ -25,20 +25,17 @@ from swdnn.stream import lookahead_ms, shifts_for, shortest_lookahead_ms
 from swdnn.train import TrainConfig, default_device, fit
 
 from synthesis.corpus import Corpus
-from synthesis.objective.evaluate import (Sentence, lip_distances, mean_se, sentence_correlation, sentence_mse,
-                                          split_sentences)
+from synthesis.objective.evaluate import Sentence, split_sentences, table2
 from synthesis.objective.experiments import ExperimentError, _first_mfccs, _load, _settings, run_cells
 
 DEFAULT_LOOKAHEADS = (0, 40, 80, 120, 160, 198)
 
 
 def scores(sentences: list[Sentence], name: str, aam, names: list[str]) -> dict:
-    """Table 2's measures of the predictions ``s.preds[name]``: MSE, correlation, lmd_px, lmd_mouth."""
-    mse = mean_se([sentence_mse(s.preds[name][s.speech], s.gt[s.speech]) for s in sentences])
-    cc = mean_se([sentence_correlation(s.preds[name][s.speech], s.gt[s.speech]) for s in sentences])
-    px, mouth = lip_distances(sentences, name, aam, names)
-    return {"test_mse": round(mse[0], 2), "test_mse_se": round(mse[1], 2), "test_cc": round(cc[0], 4),
-            "lmd_px": round(float(np.mean(px)), 4), "lmd_mouth": round(float(np.mean(mouth)), 5)}
+    """Table 2's measures (:func:`~synthesis.objective.evaluate.table2`) of the predictions ``s.preds[name]``."""
+    r = table2(sentences, [name], aam, names)[0]
+    return {"test_mse": round(r["mse"], 2), "test_mse_se": round(r["mse_se"], 2), "test_cc": round(r["cc"], 4),
+            "lmd_px": round(r["lmd_px"], 4), "lmd_mouth": round(r["lmd_mouth"], 5)}
 
 
 def experiment_lookahead(corpus: Corpus, out: Path, *, lookaheads=DEFAULT_LOOKAHEADS, epochs: int = 5,
@@ -68,9 +65,10 @@ def experiment_lookahead(corpus: Corpus, out: Path, *, lookaheads=DEFAULT_LOOKAH
         r = fit(cfg, _first_mfccs(train, n), _first_mfccs(val, n), tcfg, device=device or default_device(),
                 checkpoint=ckpt, progress=progress)
         name = f"look-ahead {cell['lookahead_ms']}"
+        net = r.net.cpu().eval()
         for s in sentences:
             rec = test[s.utt]
-            s.preds[name] = predict(r.net.cpu().eval(), r.normaliser, rec.mfcc[:, :n], rec.n_frames).astype(np.float64)
+            s.preds[name] = predict(net, r.normaliser, rec.mfcc[:, :n], rec.n_frames).astype(np.float64)
         true = lookahead_ms(audio_window=cfg.audio_window, visual_window=cfg.visual_window, fps=cfg.fps,
                             audio_shift=shift, visual_shift=vshift) + analysis_ms
         return {"true_lookahead_ms": round(true, 1), "audio_shift": shift, "visual_shift": vshift,
