@@ -47,9 +47,10 @@ class LiveServer:
     """
 
     def __init__(self, model, aam, *, landmark_names=None, limits: Limits = Limits(), name: str = "SW-DNN",
-                 others: dict | None = None):
+                 others: dict | None = None, sources: dict | None = None):
         self.models = {name: model, **(others or {})}
-        for n, m in self.models.items():
+        for key, m in self.models.items():
+            n = (sources or {}).get(key, key)  # what to call it in a refusal: its file where known
             if m.kind != "swdnn" or not hasattr(m, "stream"):
                 raise LiveError(f"{n}: the live page needs a streaming model (SW-DNN), got a {m.kind!r} model")
             if m.aam_hash != aam.hash:
@@ -333,16 +334,14 @@ def load_server(corpus_dir, model_path, *, others: list[str] = (), limits: Limit
     corpus = Corpus(corpus_dir)
     aam = AAM.load(corpus.aam_path)
     model = load_model(model_path)
-    extra = {}
+    extra, sources = {}, {}
     for name, path in parse_named_models(list(others)):
         name = name or Path(path).stem
         if name in extra or name == "SW-DNN":
             raise LiveError(f"--model {path}: the name {name!r} is taken; name it with NAME=MODEL")
-        extra[name] = load_model(path)
-    try:
-        return LiveServer(model, aam, landmark_names=corpus.meta.get("landmark_names"), limits=limits, others=extra)
-    except LiveError as exc:
-        raise LiveError(f"{model_path}: {exc}" if str(exc).startswith("SW-DNN:") else str(exc)) from None
+        extra[name], sources[name] = load_model(path), path
+    return LiveServer(model, aam, landmark_names=corpus.meta.get("landmark_names"), limits=limits, others=extra,
+                      sources={"SW-DNN": model_path, **sources})
 
 
 def cmd_live(args) -> int:
