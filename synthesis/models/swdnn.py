@@ -310,12 +310,13 @@ def cmd_train(args) -> int:
     from synthesis.features.extract import corpus_frontend
 
     corpus = Corpus(args.corpus)
+    frontend = corpus_frontend(corpus)
     shift, visual_shift = 0, 0
     if getattr(args, "lookahead_ms", None) is not None:
         try:
             shift, visual_shift = shifts_for(args.lookahead_ms, audio_window=args.audio_window,
                                              visual_window=args.visual_window, fps=corpus.fps,
-                                             analysis_ms=corpus_frontend(corpus).frame_ms / 2)
+                                             analysis_ms=frontend.frame_ms / 2)
         except ValueError as exc:
             raise SWDNNError(f"--lookahead-ms {args.lookahead_ms:g}: {exc}") from None
     config = SWDNNConfig(audio_window=args.audio_window, visual_window=args.visual_window, n_mfcc=args.mfcc,
@@ -332,7 +333,7 @@ def cmd_train(args) -> int:
     centred = "centred" if not shift else f"{shift} frames into the past"
     if visual_shift:
         centred += f"; the visual window {visual_shift} frame(s) ahead of its frame"
-    look = SWDNNModel(config, frontend=corpus_frontend(corpus)).lookahead_ms
+    look = SWDNNModel(config, frontend=frontend).lookahead_ms
     print(f"SW-DNN: audio window {config.audio_window} frames (~{10 * config.audio_window + 20} ms, {centred}; "
           f"look-ahead {look:.1f} ms), visual "
           f"window {config.visual_window} frames ({1000 * config.visual_window / corpus.fps:.0f} ms), "
