@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from chromium import requires_chromium
+
 pytestmark = pytest.mark.slow
 
 GRID = Path(__file__).parent / "fixtures" / "grid"
@@ -75,24 +77,33 @@ def test_the_landmarks_sit_on_the_mouth_below_a_pixel(grid_corpus):
     assert np.mean(np.abs(lm - np.round(lm)) > 0.01) > 0.5  # not whole pixels
 
 
-def test_features_a_tiny_model_and_a_bundle_work_on_the_import(grid_corpus, tmp_path):
+@pytest.fixture(scope="module")
+def grid_model(grid_corpus, tmp_path_factory):
+    """(a copy of the import with its features, a 2-epoch SW-DNN's file)."""
     from swdnn.network import SWDNNConfig
     from swdnn.train import TrainConfig
-    from synthesis.bundle import make_bundle
     from synthesis.corpus import Corpus
     from synthesis.features.extract import extract_features
     from synthesis.models.swdnn import SWDNNModel
 
-    root = tmp_path / "grid"
+    root = tmp_path_factory.mktemp("grid_features") / "grid"
     shutil.copytree(grid_corpus, root)
     extract_features(root, workers=1, progress=False)
+    model = SWDNNModel(SWDNNConfig(hidden=32, layers=1), TrainConfig(epochs=2, batch_size=32)).fit(Corpus(root))
+    model.save(root.parent / "swdnn.pt")
+    return root, root.parent / "swdnn.pt"
+
+
+def test_features_a_tiny_model_and_a_bundle_work_on_the_import(grid_model, tmp_path):
+    from synthesis.bundle import make_bundle
+    from synthesis.corpus import Corpus
+
+    root, model = grid_model
     corpus = Corpus(root)
     for u in corpus.ids():
         assert len(corpus.visual(u)) == len(corpus.landmarks(u))
-    model = SWDNNModel(SWDNNConfig(hidden=32, layers=1), TrainConfig(epochs=2, batch_size=32)).fit(corpus)
-    model.save(tmp_path / "swdnn.pt")
     # a 2-epoch network's mouth hardly moves, so its sync cannot be estimated: the parts are what is tested
-    manifest = make_bundle(corpus, [("SW-DNN", str(tmp_path / "swdnn.pt"))], tmp_path / "grid.zip",
+    manifest = make_bundle(corpus, [("SW-DNN", str(model))], tmp_path / "grid.zip",
                            sentences=1, workers=1, catch=2, kinds=("shifted", "recording"))
     assert manifest["conditions"] == ["GT", "SW-DNN"] and len(manifest["sentences"]) == 1
     # asked for, a recorded corpus's catch trials: the sound shifted (answer "Synthesised") and the raw recording ("Real")
@@ -132,3 +143,107 @@ def test_a_recording_given_as_another_systems_video_is_tracked_within_the_tracke
     tracked = track_videos(files, fps=corpus.fps, frames=frames, size=corpus_frame_size(corpus), workers=2)
     for u in corpus.ids():
         assert np.linalg.norm(tracked[u] - corpus.landmarks(u), axis=-1).mean() < 0.5
+
+
+@pytest.mark.browser
+@requires_chromium()
+def test_the_live_page_rests_on_the_talkers_own_frames_with_their_blinks(grid_model, tmp_path):
+    """The live page on a real talker: the recording's aspect ratio, and the mouth drawn over a loop of a
+    training sentence's frames at rest (eyes open where it turns), each at its head pose onto that
+    sentence's reference, as ``render`` draws over recorded frames; outside the mouth, the frame itself."""
+    import base64
+    import json
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    import cv2
+    from playwright.sync_api import sync_playwright
+
+    from chromium import DESKTOP, PHONE, launch, screenshot
+    from net import free_port
+    from synthesis.corpus import Corpus
+    from synthesis.features.aam import AAM, Reference, psnr
+    from synthesis.live.loop import OPEN, blink_count
+    from synthesis.media import read_video_frames
+    root, model = grid_model
+    corpus = Corpus(root)
+    aam = AAM.load(corpus.aam_path)
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "synthesis", "live", str(root), str(model), "--bind",
+                             f"127.0.0.1:{port}"], cwd=Path(__file__).resolve().parent.parent,
+                            stdout=subprocess.PIPE, text=True)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        banner = proc.stdout.readline()
+        for _ in range(600):
+            try:
+                face = json.load(urllib.request.urlopen(base + "/face.json", timeout=1))
+                break
+            except OSError:
+                time.sleep(0.1)
+        loop = face["loop"]
+        assert loop["utt"] in corpus.ids("train") and loop["about"] in banner
+        ratio = np.array(loop["eye_ratio"])
+        frames = len(loop["poses"])
+        assert frames >= 0.8 * corpus.fps and len(ratio) == frames
+        assert ratio[0] >= OPEN * loop["open_eye"] and ratio[-1] >= OPEN * loop["open_eye"]  # it turns on open eyes
+        blink = int(np.argmin(ratio))  # the most closed eyes in it (these four clips' rests hold no blink)
+        assert loop["blinks"] == blink_count(ratio)
+        recorded = corpus.landmarks(loop["utt"])[loop["start"]: loop["start"] + frames]
+        video = read_video_frames(corpus.path(loop["utt"], "video.mp4"))
+        reference = Reference.load(corpus.path(loop["utt"], "reference.npz"))
+        y = corpus.visual(loop["utt"])[loop["start"] + blink]
+        with sync_playwright() as p:
+            browser = launch(p)
+            page = browser.new_context(viewport=DESKTOP).new_page()
+            page.goto(base + "/")
+            page.wait_for_function("window.liveFace !== undefined", timeout=60000)
+            box = page.locator("#live-face").bounding_box()
+            assert box["width"] / box["height"] == pytest.approx(360 / 288, rel=0.01)  # not squeezed
+            seen = set()
+            for _ in range(30):  # the face is alive: the loop plays while nobody speaks
+                seen.add(int(page.get_attribute("#live-face", "data-loop-frame")))
+                page.wait_for_timeout(50)
+            assert len(seen) >= 5
+            scores = []
+            for k in sorted({0, blink, frames // 2, frames - 1}):
+                url = page.evaluate("""([y, k]) => { window.liveFace.draw(y, k);  // one task: no repaint between
+                                          return document.getElementById('live-face').toDataURL('image/png'); }""",
+                                    [y.tolist(), k])
+                png = np.frombuffer(base64.b64decode(url.split(",", 1)[1]), np.uint8)
+                drawn = cv2.cvtColor(cv2.imdecode(png, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+                frame = video[loop["start"] + k]
+                rendered = next(aam.render_many(y[None], frames=[frame], landmarks=recorded[k: k + 1],
+                                                reference=reference))
+                placed = aam.placed(y[None], recorded[k: k + 1], reference)[0]
+                mesh = aam.mesh_mask(placed)
+                scores.append((psnr(drawn, rendered, mesh), psnr(drawn, frame, ~mesh)))
+            screenshot(page, "grid-fixture-desktop", tmp_path, prefix="live", env="LIVE_SCREENSHOTS_DIR")
+            phone = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True).new_page()
+            phone.goto(base + "/")
+            phone.wait_for_function("window.liveFace !== undefined", timeout=60000)
+            box = phone.locator("#live-face").bounding_box()
+            assert box["width"] / box["height"] == pytest.approx(360 / 288, rel=0.01) and box["width"] <= PHONE["width"]
+            browser.close()
+    finally:
+        proc.terminate()
+        proc.wait(30)
+    print(f"rest loop: {loop['about']}; frames 0, {blink} (eyes most closed), middle and last: PSNR inside the mesh vs render, outside vs the recorded frame: {scores}")
+    for inside, outside in scores:  # the mouth is the model's, drawn as render draws it; the rest is the frame
+        assert inside > 30 and outside > 30
+
+
+def test_a_blink_is_two_frames_or_more_of_closing_eyes():
+    from synthesis.live.loop import blink_count
+
+    open_eyes = np.full(30, 0.32)
+    assert blink_count(open_eyes) == 0
+    one = open_eyes.copy()
+    one[10] = 0.1  # one frame: the tracker's slip, not a blink
+    assert blink_count(one) == 0
+    two = open_eyes.copy()
+    two[10:13] = [0.18, 0.15, 0.2]
+    two[25:27] = 0.19
+    assert blink_count(two) == 2

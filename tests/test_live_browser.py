@@ -165,9 +165,10 @@ def test_the_page_draws_the_face_as_the_aam_renders_it_and_animates_a_file_in_ti
             url = page.evaluate("document.getElementById('live-face').toDataURL('image/png')")
             png = np.frombuffer(base64.b64decode(url.split(",", 1)[1]), np.uint8)
             drawn = cv2.cvtColor(cv2.imdecode(png, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
-            mesh = d["mesh_mean"] + np.tensordot(visual[k], d["mesh_basis"], axes=1)  # at the canvas frame's pose
-            opaque = aam.paint(aam.texture(visual[k]), mesh, d["background"])  # render, less its seam blending
-            scores.append(psnr(drawn, opaque, aam.mesh_mask(mesh[: aam.n_landmarks_])))
+            mesh = d["mesh_origin"] + np.tensordot(visual[k], d["mesh_basis"], axes=1)  # at the mean pose
+            placed = aam.place(mesh[None, : aam.n_landmarks_], aam.canvas_landmarks_[None])[0]
+            rendered = aam.render(visual[k])  # over the canvas frame, as `render` draws it
+            scores.append(psnr(drawn, rendered, aam.mesh_mask(placed)))
         # file mode: choose the file, play it, and the face shows the frame of the sound being heard
         page.set_input_files("#file-input", str(wav))
         page.wait_for_selector("#file-downloads:not([hidden])", timeout=120000)
@@ -183,8 +184,8 @@ def test_the_page_draws_the_face_as_the_aam_renders_it_and_animates_a_file_in_ti
             page.wait_for_timeout(150)
         shot(page, "file-desktop", tmp_path)
         browser.close()
-    print(f"WebGL face vs the AAM's opaque drawing: PSNR {', '.join(f'{s:.1f}' for s in scores)} dB; file-mode lag (frames): {lags}")
-    assert min(scores) > 30  # inside the mesh, the same face: 8-bit basis and float interpolation aside
+    print(f"WebGL face vs the AAM's render: PSNR {', '.join(f'{s:.1f}' for s in scores)} dB; file-mode lag (frames): {lags}")
+    assert min(scores) > 30  # inside the mesh, the same face: 8-bit basis, half-resolution motion, feathering aside
     assert frames == frame_count(len(read_audio(wav)[0]) / read_audio(wav)[1], 30)
     # never ahead of the sound, following it (behind by the time since the last paint: software WebGL on a
     # loaded machine paints a few times a second, an idle one every refresh)

@@ -541,28 +541,32 @@ class AAM:
         rest = self.shape(np.zeros(self.n_params, np.float32), reference).astype(np.float64)
         return np.stack([(_apply(lm, self.align(lm)) - rest).reshape(-1) for lm in landmarks]).astype(np.float32)
 
-    def drawing_model(self) -> dict[str, np.ndarray]:
+    def drawing_model(self, reference: Reference | None = None) -> dict[str, np.ndarray]:
         """The linear maps :meth:`render` applies, for a renderer elsewhere (the live page's WebGL).
 
         Returns ``mesh_ref`` (vertices, 2) px, the mesh at the mean pose in the reference box's canvas
-        coordinates (the texture coordinates); ``mesh_mean`` (vertices, 2) px and ``mesh_basis``
-        (n_params, vertices, 2): the mesh of ``y`` at the canvas frame's head pose (as :meth:`render` places it) is ``mesh_mean + y @ mesh_basis``;
-        ``triangles`` (T, 3); ``box`` (x0, y0, x1, y1): the reference box whose image of ``y`` is
-        ``box_mean + y @ box_basis``, (bh, bw, 3) and (n_params, bh, bw, 3) RGB float32 (the mean frame
-        outside the mesh); ``background`` (h, w, 3) uint8, the canvas frame, drawn under it. What this
-        leaves out of :meth:`render` is its seam matching and feathering at the mesh's margin.
+        coordinates (the texture coordinates); ``mesh_origin`` (vertices, 2) px and ``mesh_basis``
+        (n_params, vertices, 2): the mesh of ``y`` at the mean pose is ``mesh_origin + y @ mesh_basis``, put
+        over a frame by that frame's :meth:`pose_of`; ``triangles`` (T, 3); ``box`` (x0, y0, x1, y1): the
+        reference box whose image of ``y`` is ``box_mean + y @ box_basis``, (bh, bw, 3) and (n_params, bh,
+        bw, 3) RGB float32 (the mean frame outside the mesh). ``reference``: what the motion is drawn onto
+        (a sentence's, over its own frames; by default the canvas frame's). What this leaves out of
+        :meth:`render` is its light match (never drawn onto a face's own reference) and the exact shape of
+        its feathering.
         """
         x0, y0, x1, y1 = self._ref_box
-        scale, rot, t = _invert(self.align(self.canvas_landmarks_))  # reference -> canvas frame
-        basis = self._y_to_shape.reshape(self.n_params, -1, 2)
         return {"mesh_ref": self.mean_shape_,  # the same vertices at the mean pose: where the box images lie
-                "mesh_mean": _apply(self._mesh_shape(np.zeros(self.n_params, np.float32)).astype(np.float64),
-                                    (scale, rot, t)).astype(np.float32),
-                "mesh_basis": (scale * basis.astype(np.float64) @ rot.T).astype(np.float32),
+                "mesh_origin": self._mesh_shape(np.zeros(self.n_params, np.float32), reference),
+                "mesh_basis": self._y_to_shape.reshape(self.n_params, -1, 2),
                 "triangles": self.triangles_, "box": np.array(self._ref_box),
-                "box_mean": self._box_mean.reshape(y1 - y0, x1 - x0, 3),
-                "box_basis": self._y_to_box.reshape(self.n_params, y1 - y0, x1 - x0, 3),
-                "background": self.canvas_frame_}
+                "box_mean": self._box_origin(reference).reshape(y1 - y0, x1 - x0, 3),
+                "box_basis": self._y_to_box.reshape(self.n_params, y1 - y0, x1 - x0, 3)}
+
+    def pose_of(self, landmarks: np.ndarray) -> np.ndarray:
+        """(2, 3) the affine map (a similarity) that puts the mean pose at the head pose of a frame's
+        ``landmarks`` (points, 2) px, as :meth:`render_many` places the mesh over that frame: ``p' = A @ (x, y, 1)``."""
+        scale, rot, t = _invert(self.align(landmarks))
+        return np.concatenate([scale * rot, np.asarray(t, np.float64)[:, None]], axis=1)
 
     def _mesh_shape(self, y: np.ndarray, reference: Reference | None = None) -> np.ndarray:
         """The mesh vertices of ``y`` (landmarks, then the margin points): (..., points + hull, 2) px."""

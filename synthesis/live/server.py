@@ -4,7 +4,7 @@ Routes::
 
     GET  /                 the page (static/index.html); /static/... its scripts and style
     GET  /face.json        the AAM as the page draws it (live/face.py), and the stream's fps, rate, look-ahead
-    GET  /face.bin         its images (mean frame, texture basis), 8-bit
+    GET  /face.bin         its images (texture basis 8-bit, the rest loop's frames as JPEG)
     GET  /ws               the audio WebSocket (wire format: docs/live.md)
     GET  /stats            {"sessions", "frames", "latency_ms_p50", "latency_ms_p95", ...}
     POST /file             a sound file in the body -> its trajectory (JSON) and an id
@@ -26,6 +26,7 @@ import numpy as np
 from aiohttp import WSMsgType, web
 
 from .face import face_payload
+from .loop import canvas_loop, rest_loop
 from .session import TOO_BIG, TRY_LATER, UNSUPPORTED, Batcher, ClientError, LatencyHistogram, Limits, Session
 
 STATIC = Path(str(resources.files("synthesis.live") / "static"))
@@ -43,11 +44,12 @@ class LiveServer:
     """The state of one server process: the models, the AAM, the sessions, the counters.
 
     ``model`` is the default; ``others`` (name -> model) are the other choices the page offers, each
-    with its own look-ahead (a user can hear and see the difference). All draw the same AAM.
+    with its own look-ahead (a user can hear and see the difference). All draw the same AAM, over ``loop``
+    (a :class:`synthesis.live.loop.RestLoop`; by default the canvas frame).
     """
 
     def __init__(self, model, aam, *, landmark_names=None, limits: Limits = Limits(), name: str = "SW-DNN",
-                 others: dict | None = None, sources: dict | None = None):
+                 others: dict | None = None, sources: dict | None = None, loop=None):
         self.models = {name: model, **(others or {})}
         for key, m in self.models.items():
             n = (sources or {}).get(key, key)  # what to call it in a refusal: its file where known
@@ -65,8 +67,9 @@ class LiveServer:
         self.lookahead_ms = model.lookahead_ms
         for m in self.models.values():
             m.predict(np.zeros(self.rate, np.float32), self.rate)  # imports, filterbank, first pass: not in a session
+        self.loop = loop or canvas_loop(aam, model.fps, "no corpus rest loop given")
         self.face_json, self.face_bin = face_payload(
-            aam, landmark_names=landmark_names, fps=model.fps, rate=self.rate, lookahead_ms=self.lookahead_ms,
+            aam, self.loop, landmark_names=landmark_names, fps=model.fps, rate=self.rate, lookahead_ms=self.lookahead_ms,
             model=name, models=[{"name": n, "lookahead_ms": round(m.lookahead_ms, 1)} for n, m in self.models.items()])
         self.latency = LatencyHistogram()
         self.frames = 0  # frames sent to pages since the start
@@ -341,7 +344,7 @@ def load_server(corpus_dir, model_path, *, others: list[str] = (), limits: Limit
             raise LiveError(f"--model {path}: the name {name!r} is taken; name it with NAME=MODEL")
         extra[name], sources[name] = load_model(path), path
     return LiveServer(model, aam, landmark_names=corpus.meta.get("landmark_names"), limits=limits, others=extra,
-                      sources={"SW-DNN": model_path, **sources})
+                      sources={"SW-DNN": model_path, **sources}, loop=rest_loop(corpus, aam))
 
 
 def cmd_live(args) -> int:
@@ -357,6 +360,7 @@ def cmd_live(args) -> int:
                          limits=Limits(max_sessions=args.max_sessions))
     looks = ", ".join(f"{n} {m.lookahead_ms:.0f} ms" for n, m in server.models.items())
     print(f"live: http://{host}:{port}/  (look-ahead {looks}; at most {args.max_sessions} "
-          f"sessions, {torch.get_num_threads()} torch threads); Ctrl-C stops", flush=True)
+          f"sessions, {torch.get_num_threads()} torch threads); the face rests on {server.loop.describe()}; "
+          "Ctrl-C stops", flush=True)
     web.run_app(server.app(), host=host, port=port, print=None, access_log=None, shutdown_timeout=2)
     return 0

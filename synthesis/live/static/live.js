@@ -7,24 +7,38 @@ const canvas = $("live-face");
 const startButton = $("live-start");
 const status = (text) => { $("live-status").textContent = text; };
 
-let face, renderer, rest;
+let face, renderer, rest, shown;
 // Painted frames, for the page's readers (tests, the curious): {frame, time_s, mouth, level_db, latency_ms}
 window.liveLog = [];
 
-function show(y, frame) {
-  const shape = renderer.draw(y);
+function show(y, frame, loop) {
+  const shape = renderer.draw(y, loop);
   const mouth = renderer.mouthOpening(shape);
+  shown = y;
   canvas.dataset.frame = String(frame);
+  canvas.dataset.loopFrame = String(renderer.shownLoop);
   canvas.dataset.mouth = mouth.toFixed(2);
   canvas.dataset.params = JSON.stringify(Array.from(y.slice(0, 4), (v) => +v.toFixed(2)));
   return mouth;
+}
+
+// One paint a display frame: the live stream's newest frame, or the file's, or else the last face over the
+// rest loop's next frame (the face is alive between words too).
+function frameLoop() {
+  let painted = false;
+  if (live && live.running) painted = live.paint();
+  else if (fileTrack && !audio.paused) painted = paintFile();
+  if (!painted && renderer.loopFrames > 1 && renderer.loopFrameAt(performance.now()) !== renderer.shownLoop) {
+    show(shown, +canvas.dataset.frame);
+  }
+  requestAnimationFrame(frameLoop);
 }
 
 async function loadFace() {
   const [desc, blob] = await Promise.all([
     fetch("/face.json").then((r) => r.json()), fetch("/face.bin").then((r) => r.arrayBuffer())]);
   face = desc;
-  renderer = new FaceGL(canvas, face, blob);
+  renderer = await FaceGL.create(canvas, face, blob);
   rest = new Float32Array(face.n_params);
   canvas.dataset.restMouth = show(rest, -1).toFixed(2);
   const choice = $("live-model");
@@ -38,7 +52,8 @@ async function loadFace() {
   choice.addEventListener("change", chosen);
   chosen();
   // for tests and the curious: draw any parameter vector
-  window.liveFace = { draw: (y) => show(Float32Array.from(y), -2), nParams: face.n_params };
+  window.liveFace = { draw: (y, loop) => show(Float32Array.from(y), -2, loop), nParams: face.n_params,
+                      loop: face.loop };
 }
 
 // ------------------------------------------------------------------------------------------ live
@@ -76,7 +91,6 @@ class Live {
     this.node.port.onmessage = (e) => this.captured(e.data);
     this.reporter = setInterval(() => this.report(), 1000);
     this.running = true;
-    requestAnimationFrame((t) => this.paint(t));
   }
 
   captured({ pcm, end }) {
@@ -119,30 +133,29 @@ class Live {
     this.latest = { index: last, y: new Float32Array(e.data, 12 + (count - 1) * dims * 4, dims), arrived: performance.now() };
   }
 
+  // Paint the newest frame if one came since the last paint; whether it did.
   paint() {
-    if (!this.running) return;
     const f = this.latest;
-    if (f) {
-      this.latest = null;
-      const mouth = show(f.y, f.index);
-      const now = performance.now();
-      // the sound of frame k is at sample k / fps * rate
-      const sample = Math.round(f.index / this.fps * this.rate);
-      const ci = Math.floor(sample / this.chunk);
-      if (this.origin !== undefined) {
-        const latency = now - (this.origin + sample / this.rate * 1000);
-        this.pendingReport.push(Math.round(latency * 10) / 10);
-        this.recent.push(latency);
-        if (this.recent.length > 15) this.recent.shift();
-        const sorted = [...this.recent].sort((a, b) => a - b);
-        $("live-latency").textContent = String(Math.round(sorted[sorted.length >> 1]));
-        window.liveLog.push({ frame: f.index, time_s: f.index / this.fps, mouth,
-                              level_db: this.levels.get(ci), latency_ms: latency, ...this.stages(sample, f.arrived, now) });
-        if (window.liveLog.length > 20000) window.liveLog.splice(0, 10000);
-      }
-      this.painted++;
+    if (!f) return false;
+    this.latest = null;
+    const mouth = show(f.y, f.index);
+    const now = performance.now();
+    // the sound of frame k is at sample k / fps * rate
+    const sample = Math.round(f.index / this.fps * this.rate);
+    const ci = Math.floor(sample / this.chunk);
+    if (this.origin !== undefined) {
+      const latency = now - (this.origin + sample / this.rate * 1000);
+      this.pendingReport.push(Math.round(latency * 10) / 10);
+      this.recent.push(latency);
+      if (this.recent.length > 15) this.recent.shift();
+      const sorted = [...this.recent].sort((a, b) => a - b);
+      $("live-latency").textContent = String(Math.round(sorted[sorted.length >> 1]));
+      window.liveLog.push({ frame: f.index, time_s: f.index / this.fps, mouth,
+                            level_db: this.levels.get(ci), latency_ms: latency, ...this.stages(sample, f.arrived, now) });
+      if (window.liveLog.length > 20000) window.liveLog.splice(0, 10000);
     }
-    requestAnimationFrame((t) => this.paint(t));
+    this.painted++;
+    return true;
   }
 
   // The latency's stages for a frame whose sound is at `sample`: the model's look-ahead (the last sound it
@@ -220,11 +233,10 @@ async function animateFile(file) {
 }
 
 function paintFile() {
-  if (fileTrack && !audio.paused) {
-    const k = Math.min(Math.floor(audio.currentTime * fileTrack.fps), fileTrack.params.length - 1);
-    if (String(k) !== canvas.dataset.frame) show(fileTrack.params[k], k);
-  }
-  requestAnimationFrame(paintFile);
+  const k = Math.min(Math.floor(audio.currentTime * fileTrack.fps), fileTrack.params.length - 1);
+  if (String(k) === canvas.dataset.frame) return false;
+  show(fileTrack.params[k], k);
+  return true;
 }
 audio.addEventListener("ended", () => show(rest, -1));
 
@@ -240,5 +252,5 @@ drop.addEventListener("drop", (e) => {
 loadFace().then(() => {
   startButton.disabled = false;
   status("Ready: press Start and speak.");
-  requestAnimationFrame(paintFile);
+  requestAnimationFrame(frameLoop);
 }).catch((err) => status(`The face could not be drawn: ${err.message}`));
