@@ -191,3 +191,46 @@ def test_the_page_draws_the_face_as_the_aam_renders_it_and_animates_a_file_in_ti
     # loaded machine paints a few times a second, an idle one every refresh)
     assert min(lags) >= 0 and np.median(lags) <= 10
     assert np.all(np.diff(shown) >= 0) and shown[-1] - shown[0] > 30
+
+
+def test_the_latency_counts_from_the_streams_first_sample_however_late_the_server_answers(live_page, tiny_features,
+                                                                                         tmp_path):
+    """The microphone runs before the server's "ready"; what it captured then is not sent, so the stream
+    (and its frame k, the sound at k / fps) starts with the first chunk sent. Here the server's answer is
+    held back half a second: a page that counted from its first captured sample would add that half
+    second to every frame's latency."""
+    from playwright.sync_api import sync_playwright
+
+    from synthesis.corpus import Corpus
+
+    wav = tmp_path / "SPEECH.wav"
+    speech_wav(Corpus(tiny_features), wav)
+    held = {}
+
+    def route(ws):
+        held["page"] = ws
+        ws.on_message(lambda m: held.setdefault("early", []).append(m))  # the start message waits here
+
+    with sync_playwright() as p:
+        browser = launch(p, *FAKE_MEDIA, f"--use-file-for-fake-audio-capture={wav}")
+        page = browser.new_context(viewport=DESKTOP).new_page()
+        page.route_web_socket("**/ws", route)
+        page.goto(live_page + "/")
+        page.wait_for_function("!document.getElementById('live-start').disabled", timeout=60000)
+        page.click("#live-start")
+        page.wait_for_timeout(500)  # the microphone runs; nothing is sent before "ready"
+        ws = held["page"]
+        assert held.get("early") and page.evaluate("window.liveLog.length") == 0
+        server = ws.connect_to_server()
+        server.on_message(lambda m: ws.send(m))
+        ws.on_message(lambda m: server.send(m))
+        for m in held.get("early", []):
+            server.send(m)
+        page.wait_for_function("window.liveLog.length > 60", timeout=60000)
+        log = page.evaluate("window.liveLog")
+        lookahead = float(page.evaluate("window.liveFace && document.getElementById('lookahead').textContent"))
+        browser.close()
+    latency = np.array([f["latency_ms"] for f in log])
+    share = latency - lookahead
+    print(f"held back 500 ms: the page's share p50 {np.median(share):.1f} ms, p95 {np.percentile(share, 95):.1f} ms")
+    assert np.median(share) < 100 and share.min() > -2  # a frame is painted after its sound, and soon after

@@ -4,13 +4,14 @@ plays into the fake microphone, a short screen recording (WebM) of the page, and
     python tests/grid/live_page.py CORPUS MODEL OUT
 
 CORPUS: an imported corpus (GRID s1); MODEL: a SW-DNN of it. OUT gets live-grid-desktop.png,
-live-grid-phone.png, live-grid.webm and live-grid-strip.png (every third frame of the recording's
-last 3.6 s, cropped to the face: blinks and head motion from the rest loop, the mouth from the voice).
+live-grid-phone.png, live-grid.mp4 (the face on the desktop page for 5 s, from Chromium's own screencast,
+at 25 fps) and live-grid-strip.png (every third frame of it from the start of speech, 30 frames at half
+size: blinks
+and head motion from the rest loop, the mouth from the voice).
 """
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -28,12 +29,13 @@ from net import free_port  # noqa: E402
 
 
 def main(corpus_dir: str, model: str, out: str) -> None:
-    import av
+    import base64
+
     import cv2
     from playwright.sync_api import sync_playwright
 
     from synthesis.corpus import Corpus
-    from synthesis.media import mono, write_wav
+    from synthesis.media import mono, write_mp4, write_wav
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -57,20 +59,27 @@ def main(corpus_dir: str, model: str, out: str) -> None:
                 time.sleep(0.1)
         with sync_playwright() as p:
             browser = launch(p, *FAKE_MEDIA, f"--use-file-for-fake-audio-capture={wav}")
-            context = browser.new_context(viewport=DESKTOP, record_video_dir=str(tmp), record_video_size=DESKTOP)
-            page = context.new_page()
+            page = browser.new_context(viewport=DESKTOP).new_page()
             page.goto(base + "/")
             page.wait_for_function("!document.getElementById('live-start').disabled", timeout=60000)
+            box = page.locator("#live-face").bounding_box()
+            cast, shots = page.context.new_cdp_session(page), []
+
+            def frame(event):
+                shots.append((event["metadata"]["timestamp"], event["data"]))
+                cast.send("Page.screencastFrameAck", {"sessionId": event["sessionId"]})
+
+            cast.on("Page.screencastFrame", frame)
+            cast.send("Page.startScreencast", {"format": "png", "everyNthFrame": 1})
+            cast_start = time.time()  # the screencast stamps frames on a clock of its own
             page.click("#live-start")
             page.wait_for_function("window.liveLog.length > 0", timeout=60000)
+            start = time.time()
             page.wait_for_function("window.liveLog.some(f => f.mouth > %f)" % (
                 float(page.get_attribute("#live-face", "data-mouth")) + 2), timeout=60000)
             page.screenshot(path=str(out / "live-grid-desktop.png"))
-            box = page.locator("#live-face").bounding_box()
-            page.wait_for_timeout(4000)
-            video = page.video.path()
-            context.close()
-            shutil.copy(video, out / "live-grid.webm")
+            page.wait_for_timeout(5000 - 1000 * (time.time() - start))
+            cast.send("Page.stopScreencast")
             phone = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True).new_page()
             phone.goto(base + "/")
             phone.wait_for_function("!document.getElementById('live-start').disabled", timeout=60000)
@@ -81,14 +90,21 @@ def main(corpus_dir: str, model: str, out: str) -> None:
     finally:
         proc.terminate()
         proc.wait(30)
-    frames = [f.to_ndarray(format="rgb24") for f in av.open(str(out / "live-grid.webm")).decode(video=0)]
+    # the screencast's frames, held to a steady 25 fps from the start of speech, cropped to the canvas
     x0, y0, w, h = (int(round(v)) for v in (box["x"], box["y"], box["width"], box["height"]))
-    crops = [f[y0 + h // 8: y0 + h, x0 + w // 5: x0 + w - w // 5] for f in frames[-90::3]]
-    strip = np.concatenate([np.concatenate(crops[i:i + 10], axis=1) for i in range(0, 30, 10)], axis=0)
+    times = np.array([t for t, _ in shots])
+    decoded = [cv2.imdecode(np.frombuffer(base64.b64decode(d), np.uint8), cv2.IMREAD_COLOR) for _, d in shots]
+    ticks = np.arange(times[0] + start - cast_start, times[-1], 1 / 25)
+    video = [cv2.cvtColor(decoded[max(0, int(np.searchsorted(times, t, "right")) - 1)][y0:y0 + h - h % 2, x0:x0 + w - w % 2],
+                          cv2.COLOR_BGR2RGB) for t in ticks]
+    write_mp4(out / "live-grid.mp4", video, fps=25)
+    crops = [cv2.resize(f[h // 10:, w // 6: w - w // 6], None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
+             for f in video[:90:3]]
+    strip = np.concatenate([np.concatenate(crops[i:i + 10], axis=1) for i in range(0, len(crops) - 9, 10)], axis=0)
     cv2.imwrite(str(out / "live-grid-strip.png"), cv2.cvtColor(strip, cv2.COLOR_RGB2BGR))
     print(f"rest loop: {face['loop']['about']}; canvas {box['width']:.0f} x {box['height']:.0f} px on the page "
           f"({box['width'] / box['height']:.3f}; the recording {face['canvas'][0] / face['canvas'][1]:.3f}); "
-          f"{len(frames)} recorded frames; written to {out}")
+          f"{len(shots)} screencast frames in {times[-1] - times[0]:.1f} s; written to {out}")
 
 
 if __name__ == "__main__":

@@ -107,6 +107,9 @@ class Live {
     this.levels.set(index, 10 * Math.log10(sum / x.length / 32768 / 32768 + 1e-12));
     this.levels.delete(index - 500);
     if (this.ready && this.ws.readyState === WebSocket.OPEN) {
+      // the stream starts with the first chunk sent (the chunks captured before "ready" are not part of
+      // it): its sample s was captured as the worklet's sample streamStart + s
+      if (this.streamStart === undefined) this.streamStart = end - x.length;
       this.ws.send(pcm);
       this.sentAt.set(index, performance.now());
       this.sentAt.delete(index - 500);
@@ -140,8 +143,8 @@ class Live {
     this.latest = null;
     const mouth = show(f.y, f.index);
     const now = performance.now();
-    // the sound of frame k is at sample k / fps * rate
-    const sample = Math.round(f.index / this.fps * this.rate);
+    // the sound of frame k is at the stream's sample k / fps * rate: the worklet's streamStart later
+    const sample = this.streamStart + Math.round(f.index / this.fps * this.rate);
     const ci = Math.floor(sample / this.chunk);
     if (this.origin !== undefined) {
       const latency = now - (this.origin + sample / this.rate * 1000);
