@@ -5,7 +5,7 @@ plays into the fake microphone, a short screen recording (WebM) of the page, and
 
 CORPUS: an imported corpus (GRID s1); MODEL: a SW-DNN of it. OUT gets live-grid-desktop.png,
 live-grid-phone.png, live-grid.mp4 (the face on the desktop page for 5 s, from Chromium's own screencast,
-at 25 fps) and live-grid-strip.png (every third frame of it from the start of speech, 30 frames at half
+at 25 fps) and live-grid-strip.jpg (every third frame of it from the start of speech, 30 frames at half
 size: blinks
 and head motion from the rest loop, the mouth from the voice).
 """
@@ -101,7 +101,7 @@ def main(corpus_dir: str, model: str, out: str) -> None:
     crops = [cv2.resize(f[h // 10:, w // 6: w - w // 6], None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
              for f in video[:90:3]]
     strip = np.concatenate([np.concatenate(crops[i:i + 10], axis=1) for i in range(0, len(crops) - 9, 10)], axis=0)
-    cv2.imwrite(str(out / "live-grid-strip.png"), cv2.cvtColor(strip, cv2.COLOR_RGB2BGR))
+    cv2.imwrite(str(out / "live-grid-strip.jpg"), cv2.cvtColor(strip, cv2.COLOR_RGB2BGR))
     print(f"rest loop: {face['loop']['about']}; canvas {box['width']:.0f} x {box['height']:.0f} px on the page "
           f"({box['width'] / box['height']:.3f}; the recording {face['canvas'][0] / face['canvas'][1]:.3f}); "
           f"{len(shots)} screencast frames in {times[-1] - times[0]:.1f} s; written to {out}")
