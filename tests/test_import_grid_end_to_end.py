@@ -247,3 +247,22 @@ def test_a_blink_is_two_frames_or_more_of_closing_eyes():
     two[10:13] = [0.18, 0.15, 0.2]
     two[25:27] = 0.19
     assert blink_count(two) == 2
+
+
+def test_an_unreadable_recording_costs_the_rest_loop_only_itself(grid_model, tmp_path):
+    from synthesis.corpus import Corpus
+    from synthesis.features.aam import AAM
+    from synthesis.live.loop import rest_loop
+
+    root = tmp_path / "grid"
+    shutil.copytree(grid_model[0], root)
+    corpus = Corpus(root)
+    aam = AAM.load(corpus.aam_path)
+    first = rest_loop(corpus, aam)
+    corpus.path(first.utt, "video.mp4").write_bytes(b"not a video")
+    second = rest_loop(corpus, aam)
+    assert second.utt and second.utt != first.utt and second.reference is not None
+    for utt in corpus.ids("train"):
+        corpus.path(utt, "video.mp4").write_bytes(b"not a video")
+    last = rest_loop(corpus, aam)  # nothing left to loop: the canvas frame, and why
+    assert last.utt == "" and "could be read" in last.describe() and "video.mp4" in last.describe()

@@ -64,6 +64,8 @@ def face_payload(aam, loop, *, landmark_names: list[str] | None, fps: float, rat
     layout["loop_frames"] = []
     for frame in loop.frames:
         ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(frame, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+        if not ok:
+            raise ValueError(f"a rest loop frame of {loop.describe()} could not be encoded as JPEG")
         layout["loop_frames"].append({"offset": offset, "length": len(jpeg)})
         parts.append(jpeg.tobytes())
         offset += len(jpeg)

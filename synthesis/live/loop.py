@@ -112,12 +112,13 @@ def canvas_loop(aam, fps: float, why: str) -> RestLoop:
 def rest_loop(corpus, aam) -> RestLoop:
     """The stretch of the talker's frames at rest that the live page loops (module docstring)."""
     from synthesis.features.aam import Reference
-    from synthesis.media import read_video_frames
+    from synthesis.media import MediaError, read_video_frames
 
     fps = corpus.fps
     if not aam.models_motion:
         return canvas_loop(aam, fps, "an AAM of whole faces has no sentence references")
-    runs = [r for r in rest_runs(corpus, corpus.ids("train"))[:CANDIDATES] if r[0] >= MIN_S * fps]
+    runs = [r for r in rest_runs(corpus, corpus.ids("train"))[:CANDIDATES]
+            if r[0] >= MIN_S * fps and corpus.path(r[1], "reference.npz").is_file()]
     if not runs:
         return canvas_loop(aam, fps, f"no training sentence rests for {MIN_S} s")
 
@@ -130,13 +131,20 @@ def rest_loop(corpus, aam) -> RestLoop:
 
     from synthesis.corpus.importer.landmarks import Tracker
 
-    tracker, ratios = Tracker(), []
+    tracker, ratios, unread = Tracker(), [], []
     for run in runs:
-        frames = read_video_frames(corpus.path(run[1], "video.mp4"))[run[2] : run[3]]
-        ratios.append(_eye_ratios(tracker, frames))
-        if len(ratios) == 4 and all(r is None for r in ratios):
+        try:
+            frames = read_video_frames(corpus.path(run[1], "video.mp4"))[run[2] : run[3]]
+        except MediaError as exc:  # one unreadable recording costs only itself
+            unread.append(str(exc))
+            continue
+        ratios.append((run, _eye_ratios(tracker, frames)))
+        if len(ratios) == 4 and all(r is None for _, r in ratios):
             break  # no eyes to find: a drawn face
-    found = [(run, r) for run, r in zip(runs, ratios) if r is not None]
+    runs = [run for run, _ in ratios]
+    if not runs:
+        return canvas_loop(aam, fps, "no rest's recording could be read: " + "; ".join(unread[:3]))
+    found = [(run, r) for run, r in ratios if r is not None]
     longest = min(int(MAX_S * fps), runs[0][0])
     open_eye = None
     if not found:
@@ -147,8 +155,8 @@ def rest_loop(corpus, aam) -> RestLoop:
         is_open = np.flatnonzero(ratio >= OPEN * open_eye)
         if not len(is_open):
             continue
-        a, b = int(is_open[0]), int(is_open[-1]) + 1
-        b = min(b, a + int(MAX_S * fps))
+        a = int(is_open[0])
+        b = int(is_open[is_open < a + int(MAX_S * fps)][-1]) + 1  # at most MAX_S, and open at its end too
         if b - a < MIN_S * fps:
             continue
         r = ratio[a:b]
