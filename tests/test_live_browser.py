@@ -120,7 +120,7 @@ def test_the_face_moves_while_the_file_speaks_and_rests_in_its_pauses(live_page,
         Path(os.environ["LIVE_REPORT"]).with_suffix(".log.json").write_text(json.dumps(log))
 
     frames = np.array([f["frame"] for f in log])
-    t = frames / 30.0
+    t = frames / Corpus(live_corpus).fps
     first = t < total  # the first pass through the file
     mouth = np.array([f["mouth"] for f in log])[first]
     level = np.array([f["level_db"] for f in log])[first]

@@ -7,7 +7,7 @@ const canvas = $("live-face");
 const startButton = $("live-start");
 const status = (text) => { $("live-status").textContent = text; };
 
-let face, renderer, rest, shown;
+let face, renderer, rest, shown, lastPaint = 0;
 // Painted frames, for the page's readers (tests, the curious): {frame, time_s, mouth, level_db, latency_ms}
 window.liveLog = [];
 
@@ -15,6 +15,7 @@ function show(y, frame, loop) {
   const shape = renderer.draw(y, loop);
   const mouth = renderer.mouthOpening(shape);
   shown = y;
+  lastPaint = performance.now();
   canvas.dataset.frame = String(frame);
   canvas.dataset.loopFrame = String(renderer.shownLoop);
   canvas.dataset.mouth = mouth.toFixed(2);
@@ -22,13 +23,16 @@ function show(y, frame, loop) {
   return mouth;
 }
 
-// One paint a display frame: the live stream's newest frame, or the file's, or else the last face over the
-// rest loop's next frame (the face is alive between words too).
+// At most one paint a display frame: the live stream's newest frame, or the file's, each over the rest loop's
+// frame of the moment; with neither for a loop frame's time, the last face over the loop's next frame (the
+// face is alive between words too, and a stream's own paints are not doubled by the loop's).
 function frameLoop() {
   let painted = false;
   if (live && live.running) painted = live.paint();
   else if (fileTrack && !audio.paused) painted = paintFile();
-  if (!painted && renderer.loopFrames > 1 && renderer.loopFrameAt(performance.now()) !== renderer.shownLoop) {
+  const now = performance.now();
+  if (!painted && renderer.loopFrames > 1 && now - lastPaint >= 1000 / face.loop.fps
+      && renderer.loopFrameAt(now) !== renderer.shownLoop) {
     show(shown, +canvas.dataset.frame);
   }
   requestAnimationFrame(frameLoop);
@@ -111,6 +115,7 @@ class Live {
       // it): its sample s was captured as the worklet's sample streamStart + s
       if (this.streamStart === undefined) this.streamStart = end - x.length;
       this.ws.send(pcm);
+      this.lastSent = index;
       this.sentAt.set(index, performance.now());
       this.sentAt.delete(index - 500);
     }
@@ -133,7 +138,8 @@ class Live {
     const head = new Uint32Array(e.data, 0, 3);
     const [first, count, dims] = head;
     const last = first + count - 1;
-    this.latest = { index: last, y: new Float32Array(e.data, 12 + (count - 1) * dims * 4, dims), arrived: performance.now() };
+    this.latest = { index: last, y: new Float32Array(e.data, 12 + (count - 1) * dims * 4, dims), arrived: performance.now(),
+                    chunk: this.lastSent }; // the chunk that completed it: the last one sent before it came
   }
 
   // Paint the newest frame if one came since the last paint; whether it did.
@@ -154,24 +160,24 @@ class Live {
       const sorted = [...this.recent].sort((a, b) => a - b);
       $("live-latency").textContent = String(Math.round(sorted[sorted.length >> 1]));
       window.liveLog.push({ frame: f.index, time_s: f.index / this.fps, mouth,
-                            level_db: this.levels.get(ci), latency_ms: latency, ...this.stages(sample, f.arrived, now) });
+                            level_db: this.levels.get(ci), latency_ms: latency, ...this.stages(sample, f, now) });
       if (window.liveLog.length > 20000) window.liveLog.splice(0, 10000);
     }
     this.painted++;
     return true;
   }
 
-  // The latency's stages for a frame whose sound is at `sample`: the model's look-ahead (the last sound it
-  // needs), then the wait for the end of the chunk holding that sound, the chunk's delivery to the page
+  // The latency's stages beyond the model's look-ahead for a frame whose sound is at `sample` (they add up
+  // to it): the wait from the look-ahead's end to the end of the chunk that completed the frame (negative
+  // where the frame needed less sound than the model's figure, its most), that chunk's delivery to the page
   // after its last sample was captured, the network and the server to the frame's message, and the paint.
-  stages(sample, arrived, painted) {
-    const needed = sample + Math.ceil(this.lookahead / 1000 * this.rate);
-    const chunk = Math.floor(needed / this.chunk);
-    const end = this.origin + (chunk + 1) * this.chunk / this.rate * 1000; // when its last sample was captured
+  stages(sample, { chunk, arrived }, painted) {
+    const needed = sample + this.lookahead / 1000 * this.rate;
+    const end = (chunk + 1) * this.chunk; // the chunk's last sample, plus one
+    const captured = this.origin + end / this.rate * 1000;
     const sent = this.sentAt.get(chunk);
-    return { chunk_wait_ms: ((chunk + 1) * this.chunk - needed) / this.rate * 1000,
-             delivery_ms: sent === undefined ? null : sent - end,
-             server_ms: sent === undefined ? null : arrived - sent, paint_wait_ms: painted - arrived };
+    return { chunk_wait_ms: (end - needed) / this.rate * 1000, delivery_ms: sent - captured,
+             server_ms: arrived - sent, paint_wait_ms: painted - arrived };
   }
 
   report() {
