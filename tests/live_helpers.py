@@ -1,9 +1,15 @@
-"""The live server in the test's own event loop, and WebSocket clients that behave or misbehave."""
+"""The live server in the test's own event loop or as its own process, and WebSocket clients that behave or
+misbehave."""
 from __future__ import annotations
 
 import asyncio
 import contextlib
 import json
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
 
 import numpy as np
 
@@ -20,6 +26,33 @@ def speech(corpus, *, pause_s: float = 0.5) -> np.ndarray:
     x = resample(mono(x).astype(np.float32), r, RATE)
     pad = np.zeros(int(pause_s * RATE), np.float32)
     return (np.clip(np.concatenate([pad, x, pad]), -1, 1) * 32767).astype("<i2")
+
+
+@contextlib.contextmanager
+def live_process(corpus, model):
+    """`python -m synthesis live CORPUS MODEL` as a user runs it, on a free loopback port, until its face is
+    served; yields (base URL, the line it printed on starting, ``/face.json``)."""
+    from net import free_port
+
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "synthesis", "live", str(corpus), str(model), "--bind",
+                             f"127.0.0.1:{port}"], cwd=Path(__file__).resolve().parent.parent,
+                            stdout=subprocess.PIPE, text=True)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        banner = proc.stdout.readline()
+        for _ in range(1200):
+            if proc.poll() is not None:
+                raise RuntimeError(f"the live server exited ({proc.returncode}): {banner}")
+            try:
+                face = json.load(urllib.request.urlopen(base + "/face.json", timeout=1))
+                break
+            except OSError:
+                time.sleep(0.1)
+        yield base, banner, face
+    finally:
+        proc.terminate()
+        proc.wait(30)
 
 
 @contextlib.asynccontextmanager

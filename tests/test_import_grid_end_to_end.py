@@ -152,37 +152,21 @@ def test_the_live_page_rests_on_the_talkers_own_frames_with_their_blinks(grid_mo
     training sentence's frames at rest (eyes open where it turns), each at its head pose onto that
     sentence's reference, as ``render`` draws over recorded frames; outside the mouth, the frame itself."""
     import base64
-    import json
-    import subprocess
-    import sys
-    import time
-    import urllib.request
 
     import cv2
     from playwright.sync_api import sync_playwright
 
     from chromium import DESKTOP, PHONE, launch, screenshot
-    from net import free_port
+    from live_helpers import live_process
     from synthesis.corpus import Corpus
     from synthesis.features.aam import AAM, Reference, psnr
     from synthesis.live.loop import OPEN, blink_count
     from synthesis.media import read_video_frames
+
     root, model = grid_model
     corpus = Corpus(root)
     aam = AAM.load(corpus.aam_path)
-    port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "synthesis", "live", str(root), str(model), "--bind",
-                             f"127.0.0.1:{port}"], cwd=Path(__file__).resolve().parent.parent,
-                            stdout=subprocess.PIPE, text=True)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        banner = proc.stdout.readline()
-        for _ in range(600):
-            try:
-                face = json.load(urllib.request.urlopen(base + "/face.json", timeout=1))
-                break
-            except OSError:
-                time.sleep(0.1)
+    with live_process(root, model) as (base, banner, face):
         loop = face["loop"]
         assert loop["utt"] in corpus.ids("train") and loop["about"] in banner
         ratio = np.array(loop["eye_ratio"])
@@ -227,9 +211,6 @@ def test_the_live_page_rests_on_the_talkers_own_frames_with_their_blinks(grid_mo
             box = phone.locator("#live-face").bounding_box()
             assert box["width"] / box["height"] == pytest.approx(360 / 288, rel=0.01) and box["width"] <= PHONE["width"]
             browser.close()
-    finally:
-        proc.terminate()
-        proc.wait(30)
     print(f"rest loop: {loop['about']}; frames 0, {blink} (eyes most closed), middle and last: PSNR inside the mesh vs render, outside vs the recorded frame: {scores}")
     for inside, outside in scores:  # the mouth is the model's, drawn as render draws it; the rest is the frame
         assert inside > 30 and outside > 30

@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 import time
 import urllib.request
 from pathlib import Path
@@ -18,7 +16,7 @@ import numpy as np
 import pytest
 
 from chromium import DESKTOP, FAKE_MEDIA, PHONE, browser_marks, launch, screenshot
-from net import free_port
+from live_helpers import live_process
 
 pytestmark = browser_marks()
 PAUSE_S = 1.5
@@ -52,23 +50,8 @@ def live_corpus(corpus_and_model):
 @pytest.fixture
 def live_page(corpus_and_model):
     """`python -m synthesis live` as a user runs it, on a free loopback port."""
-    corpus, model = corpus_and_model
-    port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "synthesis", "live", str(corpus), str(model),
-                             "--bind", f"127.0.0.1:{port}"], cwd=Path(__file__).resolve().parent.parent)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        for _ in range(1200):
-            assert proc.poll() is None, "the live server exited"
-            try:
-                urllib.request.urlopen(base + "/stats", timeout=1)
-                break
-            except OSError:
-                time.sleep(0.1)
+    with live_process(*corpus_and_model) as (base, _, _):
         yield base
-    finally:
-        proc.terminate()
-        proc.wait(30)
 
 
 def shot(page, name: str, tmp_path: Path):

@@ -11,12 +11,9 @@ and head motion from the rest loop, the mouth from the voice).
 """
 from __future__ import annotations
 
-import json
-import subprocess
 import sys
 import tempfile
 import time
-import urllib.request
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 from chromium import DESKTOP, FAKE_MEDIA, PHONE, launch  # noqa: E402
-from net import free_port  # noqa: E402
+from live_helpers import live_process  # noqa: E402
 
 
 def main(corpus_dir: str, model: str, out: str) -> None:
@@ -45,18 +42,8 @@ def main(corpus_dir: str, model: str, out: str) -> None:
     pause = np.zeros(rate, np.float32)
     wav = tmp / "speech.wav"
     write_wav(wav, np.concatenate([pause, mono(x), pause]), rate)
-    port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "synthesis", "live", corpus_dir, model, "--bind",
-                             f"127.0.0.1:{port}"], cwd=ROOT, stdout=subprocess.PIPE, text=True)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        print(proc.stdout.readline().strip())
-        for _ in range(600):
-            try:
-                face = json.load(urllib.request.urlopen(base + "/face.json", timeout=1))
-                break
-            except OSError:
-                time.sleep(0.1)
+    with live_process(corpus_dir, model) as (base, banner, face):
+        print(banner.strip())
         with sync_playwright() as p:
             browser = launch(p, *FAKE_MEDIA, f"--use-file-for-fake-audio-capture={wav}")
             page = browser.new_context(viewport=DESKTOP).new_page()
@@ -87,9 +74,6 @@ def main(corpus_dir: str, model: str, out: str) -> None:
             phone.wait_for_function("window.liveLog.length > 10", timeout=60000)
             phone.screenshot(path=str(out / "live-grid-phone.png"), full_page=True)
             browser.close()
-    finally:
-        proc.terminate()
-        proc.wait(30)
     # the screencast's frames, held to a steady 25 fps from the start of speech, cropped to the canvas
     x0, y0, w, h = (int(round(v)) for v in (box["x"], box["y"], box["width"], box["height"]))
     times = np.array([t for t, _ in shots])
