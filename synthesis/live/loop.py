@@ -21,8 +21,9 @@ leading and trailing silences):
    anywhere, the longest.
 
 Where dlib finds no face (the demo talker's drawn face has no eyes to find), the longest run is taken as
-it is. An AAM of whole faces (format 3 and before) has no sentence references: then the loop is the
-canvas frame alone, as before.
+it is. A recording that cannot be read is passed over. Where no training sentence rests for :data:`MIN_S`
+(the demo talker's short silences), or the AAM models whole faces (format 3 and before: no sentence
+references), the loop is the canvas frame alone, as before.
 """
 from __future__ import annotations
 
@@ -41,7 +42,8 @@ BLINK = 0.7  # a blink: at least two frames below this share of the run's median
 class RestLoop:
     """``frames`` (M, h, w, 3) uint8 RGB of utterance ``utt`` from frame ``start``, with their ``landmarks``
     (M, points, 2) px and that sentence's ``reference`` (None: the canvas frame's); ``eye_ratio`` (M,) or
-    None where no eyes were found; ``blinks`` counted in it; ``why``: how it was chosen, in words."""
+    None where no eyes were found, with ``open_eye`` the talker's open eye's; ``blinks`` counted in it;
+    ``why``: how it was chosen, in words."""
 
     utt: str
     start: int
