@@ -417,8 +417,8 @@ def make_bundle(corpus: Corpus, named_models: list[tuple[str | None, str]], out:
     utts = choose_sentences(corpus, sentences, seed)
     ids = {u: f"test-{i:03d}" for i, u in enumerate(utts, 1)}
     aam, names = AAM.load(corpus.aam_path), list(corpus.meta["landmark_names"])
-    if judge is not None and getattr(judge, "aam_hash", "") and judge.aam_hash != aam.hash:
-        raise ValueError(f"--judge: trained on another corpus (AAM hash {judge.aam_hash[:12]}), not {corpus.root}")
+    if judge is not None:
+        judge.check_aam(aam, f"--judge for {corpus.root}")
 
     with tempfile.TemporaryDirectory(prefix=".bundle-", dir=out.parent if out.parent.exists() else None) as tmp:
         tmp = Path(tmp)

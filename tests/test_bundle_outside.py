@@ -10,6 +10,7 @@ import zipfile
 import numpy as np
 import pytest
 
+from synthesis.judge import Judge
 from synthesis.objective.outside import parse_outside
 
 pytestmark = pytest.mark.slow
@@ -88,10 +89,8 @@ def test_a_bad_outside_condition_refuses_the_bundle_naming_the_file(corpus, tmp_
     assert not (tmp_path / "set.zip").exists() and not (tmp_path / "set.sync.csv").exists()
 
 
-class FakeJudge:
+class FakeJudge(Judge):
     """A judge that reads each clip's offset from its file name: COPY's clips 300 ms late, the rest in sync."""
-
-    aam_hash = ""
 
     def offset_video(self, path):
         from synthesis.judge import SyncScore

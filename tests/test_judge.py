@@ -281,3 +281,14 @@ def test_judge_train_writes_a_judge_file_that_offset_reads(tmp_path, corpus, cap
     assert len(judge.history_) == 2
     utt = held_out(corpus)
     assert isinstance(judge.offset(corpus.landmarks(utt), *corpus.audio(utt), corpus.fps), SyncScore)
+
+
+def test_a_judge_refuses_the_aam_of_another_corpus():
+    from types import SimpleNamespace
+
+    judge = Judge(aam_hash="0123456789abcdef")
+    judge.check_aam(SimpleNamespace(hash="0123456789abcdef"), "mine")  # its own: accepted
+    with pytest.raises(JudgeError, match=r"theirs: the judge was trained on another corpus \(AAM hash 0123456789ab, "
+                                         r"this corpus's fedcba987654\)"):
+        judge.check_aam(SimpleNamespace(hash="fedcba9876543210"), "theirs")
+    Judge().check_aam(SimpleNamespace(hash="fedcba9876543210"), "no hash recorded")  # nothing to check against

@@ -100,6 +100,12 @@ class Judge:
         self.lips = list(lips or [])
         self.aam_hash = aam_hash
 
+    def check_aam(self, aam, where: str) -> None:
+        """Refuse (:class:`JudgeError`, naming ``where``) the AAM of a corpus other than the judge's own."""
+        if self.aam_hash and self.aam_hash != aam.hash:
+            raise JudgeError(f"{where}: the judge was trained on another corpus (AAM hash {self.aam_hash[:12]}, "
+                             f"this corpus's {aam.hash[:12]})")
+
     # --------------------------------------------------------------------------------------- features
     @property
     def mfcc_rate(self) -> Fraction:

@@ -335,7 +335,8 @@ def judge_scores(sentences: list[Sentence], conditions: list[str], judge, corpus
                 lse_c.append(scores[-1].confidence)
             except JudgeError:
                 lse_c.append(float("nan"))
-        out[name] = {"_per_sentence_lse_c": lse_c,"sync_offset_ms": float(np.median([x.offset_ms for x in scores])) if scores else float("nan"),
+        out[name] = {"_per_sentence_lse_c": lse_c,
+                     "sync_offset_ms": float(np.median([x.offset_ms for x in scores])) if scores else float("nan"),
                      "lse_c": float(np.mean([x.confidence for x in scores])) if scores else float("nan"),
                      "lse_d": float(np.mean([x.distance for x in scores])) if scores else float("nan"),
                      "judged": len(scores)}
@@ -690,9 +691,7 @@ def evaluate(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Pa
         from synthesis.judge import Judge
 
         sync_judge = Judge.load(judge)
-        if sync_judge.aam_hash and sync_judge.aam_hash != aam.hash:
-            raise ValueError(f"{judge}: trained on another corpus (AAM hash {sync_judge.aam_hash[:12]}, "
-                             f"{corpus.aam_path} has {aam.hash[:12]})")
+        sync_judge.check_aam(aam, f"{judge} for {corpus.root}")
         for s in sentences:
             s.preds["GT"] = s.gt
             s.lips[RECORDING] = s.landmarks.astype(np.float64)
@@ -703,8 +702,9 @@ def evaluate(corpus: Corpus, named_models: list[tuple[str | None, str]], out: Pa
         columns += JUDGE_COLUMNS
         for s in sentences:  # out of the figures, which show the models against GT
             del s.preds["GT"], s.lips[RECORDING]
-    sig = significance([r for r in rows if r["condition"] not in (RECORDING, "GT")], model_names)
-    sig_lmd = significance([r for r in rows if r["condition"] not in (RECORDING, "GT")], model_names, "lmd_px")
+    model_rows = [r for r in rows if r["condition"] not in (RECORDING, "GT")]
+    sig = significance(model_rows, model_names)
+    sig_lmd = significance(model_rows, model_names, "lmd_px")
     sig_lse = significance(rows, model_names, "lse_c") if judge else None
     write_csv(pd.DataFrame(rows, columns=columns), out / "table2.csv")
 
