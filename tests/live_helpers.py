@@ -49,6 +49,8 @@ def live_process(corpus, model):
                 break
             except OSError:
                 time.sleep(0.1)
+        else:
+            raise RuntimeError(f"the live server did not serve its face within 120 s: {banner}")
         yield base, banner, face
     finally:
         proc.terminate()
