@@ -4,8 +4,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from synthesis.corpus import PHONE_SET
-from synthesis.corpus.importer.align import Aligner, AlignError, read_lexicon
+from synthesis.corpus import PHONE_SET, Phone
+from synthesis.corpus.importer.align import Aligner, AlignError, bound_ends, read_lexicon, to_pcm16k
 from synthesis.corpus.importer.recordings import Recording, decode
 from synthesis.corpus.importer.transcripts import read_transcript
 
@@ -63,3 +63,33 @@ def test_a_transcript_far_too_long_for_the_audio_does_not_fit(bbaf2n):
         Aligner().align(audio, rate, ["bin", "blue", "at", "f", "two", "now"] * 12, where=Path("x.txt"))
     with pytest.raises(AlignError, match=r"its words run from 0\.50 to 9\.00 s, the audio lasts 2\.98 s"):
         Aligner().align(audio, rate, ["bin"], where=Path("x.lab"), times=[(0.5, 9.0)])
+
+
+def test_the_voice_activity_detector_bounds_the_sentences_two_ends():
+    """pbac2p starts with "place": PocketSphinx alone gives its /p/ 70 ms of the leading silence and
+    ends "please" 60 ms early; bounded by Silero VAD, both ends land within 10 ms of GRID's own."""
+    import synthesis.corpus.importer.vad as vad
+
+    d = decode(Recording("pbac2p", GRID / "pbac2p.mkv"))
+    t = read_transcript(GRID / "pbac2p.align")
+    phones, words = Aligner().align(d.audio, d.rate, t.words, where=Path("pbac2p.align"))
+    spoken = _words(words)
+    assert abs(spoken[0][1] - t.times[0][0]) < 0.01 and abs(spoken[-1][2] - t.times[-1][1]) < 0.01
+    assert phones[1].label == "p" and phones[1].start == pytest.approx(spoken[0][1])
+    assert phones[-2].end == pytest.approx(spoken[-1][2]) and phones[-1].label == "sil"
+    span = vad.speech_span(to_pcm16k(d.audio, d.rate))
+    assert span[0] == pytest.approx(spoken[0][1]) and span[1] == pytest.approx(spoken[-1][2])
+
+
+def test_bounding_moves_only_the_ends_and_keeps_the_labels_covering_the_audio():
+    P = lambda s, e, label: Phone(s, e, label)
+    phones = [P(0.0, 0.6, "p"), P(0.6, 0.7, "l"), P(0.7, 1.0, "ey"), P(1.0, 1.2, "s"), P(1.2, 2.0, "sil")]
+    words = [P(0.0, 1.2, "place"), P(1.2, 2.0, "sil")]
+    new_phones, new_words = bound_ends(phones, words, 0.5, 1.5, 2.0)
+    assert new_phones == [P(0.0, 0.5, "sil"), P(0.5, 0.6, "p"), *phones[1:3], P(1.0, 1.5, "s"), P(1.5, 2.0, "sil")]
+    assert new_words == [P(0.0, 0.5, "sil"), P(0.5, 1.5, "place"), P(1.5, 2.0, "sil")]
+    # a detector that heard the speech start after the first phone ended, or stop before the last began,
+    # moves nothing at that end
+    assert bound_ends(phones, words, 0.65, 0.95, 2.0) == (phones, words)
+    # no leading silence where the speech starts at 0
+    assert bound_ends(phones, words, 0.0, 1.2, 2.0) == (phones, words)

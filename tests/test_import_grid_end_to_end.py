@@ -62,6 +62,22 @@ def test_words_are_the_transcripts_and_a_grid_name_gives_the_sentence(grid_corpu
     assert [p.label for p in phones if p.label not in ("sil", "sp")][:3] == ["b", "ih", "n"]
 
 
+def test_the_import_report_gives_the_sentence_ends_apart(grid_corpus, capsys):
+    """Against GRID's own alignments of bbaf2n, pbac2p and sbaa4n, from the words alone."""
+    import argparse
+
+    from synthesis.corpus.importer.report import cmd_report
+
+    cmd_report(argparse.Namespace(corpus=str(grid_corpus), reference=str(GRID), figures=None))
+    out = capsys.readouterr().out
+    assert "word boundaries against" in out and "(3 utterances)" in out
+    rows = {line.split("  ")[1].strip(): line for line in out.splitlines() if "boundaries: median" in line}
+    assert set(rows) == {"all", "inside the sentence", "at its two ends", "first word's start", "last word's end"}
+    assert " 3 boundaries" in rows["first word's start"] and " 3 boundaries" in rows["last word's end"]
+    median = lambda row: float(row.split("median ")[1].split(" ms")[0])
+    assert median(rows["at its two ends"]) <= 40 and median(rows["all"]) <= 20
+
+
 def test_the_landmarks_sit_on_the_mouth_below_a_pixel(grid_corpus):
     from synthesis.corpus import Corpus
 

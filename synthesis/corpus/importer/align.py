@@ -4,7 +4,9 @@ PocketSphinx (CMU, BSD licence) ships its US English acoustic model (a continuou
 read and broadcast speech) and the CMU pronouncing dictionary in its wheel: no download, and it aligns
 a 3 s GRID sentence in well under a second. Its phones are ARPAbet without stress marks; we lowercase
 them, and its silences and fillers become ``sil`` at the ends and ``sp`` inside. ``words.lab`` gets the
-transcript's words with the same ``sil``/``sp``.
+transcript's words with the same ``sil``/``sp``. The first word's start and the last word's end are
+where a voice activity detector hears the speech start and stop (:mod:`synthesis.corpus.importer.vad`),
+not where PocketSphinx's silence model gives up.
 """
 from __future__ import annotations
 
@@ -116,12 +118,18 @@ class Aligner:
         """(phones, words) covering the audio from 0 to its end; ``times`` keeps the given word boundaries.
 
         Where PocketSphinx's phone pass fails after its word pass succeeded (one GRID sentence in ten),
-        the phones are aligned inside each word's span of the word pass, as with ``times``.
+        the phones are aligned inside each word's span of the word pass, as with ``times``. Without
+        ``times``, the speech's two ends are the voice activity detector's (:func:`bound_ends`).
         """
+        from synthesis.corpus.importer.vad import speech_span
+
         self.check_words(words, where)
         duration = len(audio) / rate
+        span = None
         if times is None:
-            path, segs = self._align(to_pcm16k(audio, rate), words)
+            pcm = to_pcm16k(audio, rate)
+            span = speech_span(pcm)
+            path, segs = self._align(pcm, words)
             got = [w for w, _, _ in path or [] if not _is_silence(w)]
             if len(got) != len(words):
                 raise AlignError(f"{where}: the transcript does not fit the audio (the aligner found no path "
@@ -134,7 +142,8 @@ class Aligner:
             if not _is_silence(w) and ph[-1][2] - ph[0][1] > MAX_WORD_S:
                 raise AlignError(f"{where}: the transcript does not fit the audio ({w!r} would last "
                                  f"{ph[-1][2] - ph[0][1]:.2f} s)")
-        return _labels(segs, duration)
+        phones, word_labs = _labels(segs, duration)
+        return bound_ends(phones, word_labs, *span, duration) if span else (phones, word_labs)
 
     def _align_in_times(self, audio, rate, words, times, duration, where):
         if times[-1][1] > duration + FRAME_S or times[0][0] < 0:
@@ -161,6 +170,28 @@ class Aligner:
         if t < duration:
             segs.append(("<sil>", [("SIL", t, duration)]))
         return segs
+
+
+def bound_ends(phones: list[Phone], words: list[Phone], start: float, end: float,
+               duration: float) -> tuple[list[Phone], list[Phone]]:
+    """``phones`` and ``words`` (each covering 0 to ``duration``, ``sil`` at the ends) with the first
+    spoken label of each starting at ``start`` and the last ending at ``end``, ``sil`` before and after.
+    An end stays where it was where moving it would leave the first or last phone no time (a detector
+    that heard the speech somewhere else)."""
+    spoken = [p for p in phones if p.label != "sil"]
+    move_start = bool(spoken) and start < spoken[0].end - FRAME_S
+    move_end = bool(spoken) and end > spoken[-1].start + FRAME_S
+    out = []
+    for labs in (phones, words):
+        core = [p for i, p in enumerate(labs) if not (p.label == "sil" and i in (0, len(labs) - 1))]
+        if move_start:
+            core[0] = Phone(start, core[0].end, core[0].label)
+        if move_end:
+            core[-1] = Phone(core[-1].start, min(end, duration), core[-1].label)
+        lead = [Phone(0.0, core[0].start, "sil")] if core[0].start > 0 else []
+        trail = [Phone(core[-1].end, duration, "sil")] if core[-1].end < duration else []
+        out.append(lead + core + trail)
+    return out[0], out[1]
 
 
 def _is_silence(label: str) -> bool:

@@ -37,7 +37,7 @@ from synthesis.corpus.importer.recordings import (
 from synthesis.media import atomic_path, write_mp4, write_wav
 from synthesis.workers import stop_on_sigterm, worker_results
 
-IMPORT_VERSION = 2  # bump when the output of an import changes for the same input and options
+IMPORT_VERSION = 3  # bump when the output of an import changes for the same input and options
 UTT_FILES = ("audio.wav", "video.mp4", "landmarks.npy", "phones.lab", "words.lab", "text.txt")
 MARKER = ".import.json"  # the parameters of an import in progress (corpus.json's "build" when done)
 REPORT = "import_report.json"
@@ -140,20 +140,22 @@ def tool_versions() -> dict[str, str]:
 
     import av
 
-    out = {name: version(name) for name in ("pocketsphinx", "dlib-bin", "face-recognition-models", "av")}
+    out = {name: version(name) for name in ("pocketsphinx", "silero-vad", "dlib-bin", "face-recognition-models", "av")}
     out["ffmpeg"] = ".".join(str(v) for v in av.library_versions.get("libavcodec", ()))  # libavcodec
     return out
 
 
 def import_parameters(src: Path, keep_word_times: bool, lexicon_path: str | None) -> dict:
-    from synthesis.corpus.importer import align, landmarks
+    from synthesis.corpus.importer import align, landmarks, vad
 
     lex = Path(lexicon_path).read_bytes() if lexicon_path else b""
     return {"talker": "imported recordings", "version": IMPORT_VERSION, "source": str(src.resolve()),
             "keep_word_times": keep_word_times,
             "lexicon": str(Path(lexicon_path).resolve()) if lexicon_path else None,
             "lexicon_sha256": hashlib.sha256(lex).hexdigest() if lexicon_path else None,
-            "aligner": "pocketsphinx en-us acoustic model + CMU dictionary",
+            "aligner": "pocketsphinx en-us acoustic model + CMU dictionary"
+                       + ("" if keep_word_times else f"; the sentence's ends by Silero VAD, its onset opened by "
+                                                     f"{vad.ONSET_LEAD_S * 1000:g} ms"),
             "landmarks": f"dlib 68-point iBUG predictor (face-recognition-models), upscaled x{landmarks.UPSCALE}, "
                          f"{len(landmarks.JITTER)} jittered boxes averaged, [1 2 1]/4 in time keeping closures, inner lips "
                          f"closed where nothing between them differs from lip by Lab dE > {landmarks.NOT_LIP_DELTA_E:g}; "

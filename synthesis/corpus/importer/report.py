@@ -21,6 +21,7 @@ import numpy as np
 from synthesis.corpus import Corpus, read_lab
 
 BILABIALS = ("p", "b", "m")
+START, INSIDE, END = 0, 1, 2  # where a word boundary is in its sentence
 OPEN_VOWELS = ("aa", "ae", "ah", "ao", "aw", "ay")
 
 
@@ -35,8 +36,9 @@ def word_boundaries(words) -> list[float]:
 
 
 def alignment_errors(corpus: Corpus, reference: Path) -> tuple[np.ndarray, np.ndarray, int]:
-    """(|error| s of every word boundary, whether each is inside the sentence (not its first word's start
-    or its last word's end, where speech meets silence), utterances compared) against reference alignments."""
+    """(signed error s of every word boundary, ours minus the reference's; where each is: ``START`` the
+    first word's start, ``END`` the last word's end (where speech meets silence), ``INSIDE`` the rest;
+    utterances compared) against reference alignments."""
     from synthesis.corpus.importer.recordings import TRANSCRIPT_EXTS
     from synthesis.corpus.importer.transcripts import read_transcript
 
@@ -53,10 +55,10 @@ def alignment_errors(corpus: Corpus, reference: Path) -> tuple[np.ndarray, np.nd
         if len(a) != len(b):  # a pause in one alignment and not in the other: compare word starts and ends
             a = [t for s, e in ref.times for t in (s, e)]
             b = [t for s, e in ours for t in (s, e)]
-        errors += list(np.abs(np.subtract(a, b)))
-        inside += [0 < i < len(a) - 1 for i in range(len(a))]
+        errors += list(np.subtract(b, a))
+        inside += [START] + [INSIDE] * (len(a) - 2) + [END]
         n += 1
-    return np.array(errors), np.array(inside, bool), n
+    return np.array(errors), np.array(inside, int), n
 
 
 def inner_lip_opening(lm: np.ndarray, names: list[str]) -> np.ndarray:
@@ -169,13 +171,18 @@ def cmd_report(args) -> int:
     print(f"corpus {c.root}: {len(ids)} utterances (train {len(c.ids('train'))}, val {len(c.ids('val'))}, "
           f"test {len(c.ids('test'))}) at {c.meta['fps']} fps")
     if args.reference:
-        err, inside, n = alignment_errors(c, Path(args.reference))
+        signed, where, n = alignment_errors(c, Path(args.reference))
+        err = np.round(np.abs(signed) * 1000, 1)  # ms, to the tenth: no float noise at a 50 ms threshold
         if n:
             print(f"word boundaries against {args.reference} ({n} utterances):")
-            for what, e in (("all", err), ("inside the sentence", err[inside]), ("at its two ends", err[~inside])):
-                print(f"  {what:20s} {len(e):5d} boundaries: median {np.median(e) * 1000:5.1f} ms, 90th percentile "
-                      f"{np.percentile(e, 90) * 1000:5.1f} ms, mean {e.mean() * 1000:5.1f} ms, within 20 ms "
-                      f"{np.mean(e <= 0.02) * 100:3.0f} %")
+            for what, keep in (("all", where >= 0), ("inside the sentence", where == INSIDE),
+                               ("at its two ends", where != INSIDE), ("first word's start", where == START),
+                               ("last word's end", where == END)):
+                e, s = err[keep], signed[keep] * 1000
+                print(f"  {what:20s} {len(e):5d} boundaries: median {np.median(e):5.1f} ms, 90th percentile "
+                      f"{np.percentile(e, 90):5.1f} ms, mean {e.mean():5.1f} ms, within 20 ms "
+                      f"{np.mean(e <= 20) * 100:3.0f} %, over 50 ms {np.mean(e > 50) * 100:3.0f} %, median signed "
+                      f"{np.median(s):+5.1f} ms (ours later +)")
         else:
             print(f"word boundaries: no utterance of {c.root} has a word alignment under {args.reference}",
                   file=sys.stderr)
