@@ -1,5 +1,5 @@
 """Where GRID's own alignment is the odd one out at a sentence's start: the sound's level over the first
-second, GRID's first word start (.align), PocketSphinx's (the import's words.lab), and the mouth at each.
+second, GRID's first word start (.align), the import's (words.lab: PocketSphinx, its start bounded by Silero VAD), and the mouth at each.
 Usage: python tests/grid/odd_starts.py CORPUS ALIGN_DIR OUT.png UTT [UTT ...]"""
 import sys
 from pathlib import Path
@@ -27,7 +27,7 @@ for row, utt in zip(axes, utts):
     ax = row[0]
     ax.plot(t, level - np.percentile(level, 10), color="0.3", lw=1)
     ax.axvline(grid_start, color="tab:cyan", lw=2, label=f"GRID {grid_start:.2f} s")
-    ax.axvline(ours, color="tab:green", lw=2, label=f"PocketSphinx {ours:.2f} s")
+    ax.axvline(ours, color="tab:green", lw=2, label=f"import {ours:.2f} s")
     ax.set_xlim(0, 1.2)
     ax.set_ylabel("dB over the floor")
     ax.set_title(f"{utt}: \"{c.text(utt)}\"", fontsize=9, loc="left")
@@ -35,7 +35,7 @@ for row, utt in zip(axes, utts):
     video, lm = read_video_frames(c.path(utt, "video.mp4")), c.landmarks(utt)
     (x0, y0), (x1, y1) = lm[:, :20].reshape(-1, 2).min(0), lm[:, :20].reshape(-1, 2).max(0)
     box = int(x0 - 12), int(y0 - 10), int(x1 + 12), int(y1 + 10)
-    for ax, (label, s) in zip(row[1:], (("GRID's start", grid_start), ("PocketSphinx's", ours),
+    for ax, (label, s) in zip(row[1:], (("GRID's start", grid_start), ("the import's", ours),
                                         ("0.1 s later", ours + 0.1))):
         k = min(int(round(s * c.fps)), len(video) - 1)
         ax.imshow(video[k][box[1]:box[3], box[0]:box[2]])
