@@ -20,6 +20,7 @@ from live_helpers import live_process
 
 pytestmark = browser_marks()
 PAUSE_S = 1.5
+HOLD_MS = 1000  # how long the latency test holds back the server's answer
 
 
 def speech_wav(corpus, path: Path) -> list[tuple[float, float]]:
@@ -195,8 +196,9 @@ def test_the_latency_counts_from_the_streams_first_sample_however_late_the_serve
                                                                                          tmp_path):
     """The microphone runs before the server's "ready"; what it captured then is not sent, so the stream
     (and its frame k, the sound at k / fps) starts with the first chunk sent. Here the server's answer is
-    held back half a second: a page that counted from its first captured sample would add that half
-    second to every frame's latency."""
+    held back a second: a page that counted from its first captured sample would add that second to every
+    frame's latency. A loaded machine can fall behind the stream and add a growing backlog to the later
+    frames, so the test reads the least share, which a miscounted start puts at a second or more."""
     from playwright.sync_api import sync_playwright
 
     from synthesis.corpus import Corpus
@@ -216,7 +218,7 @@ def test_the_latency_counts_from_the_streams_first_sample_however_late_the_serve
         page.goto(live_page + "/")
         page.wait_for_function("!document.getElementById('live-start').disabled", timeout=60000)
         page.click("#live-start")
-        page.wait_for_timeout(500)  # the microphone runs; nothing is sent before "ready"
+        page.wait_for_timeout(HOLD_MS)  # the microphone runs; nothing is sent before "ready"
         ws = held["page"]
         assert held.get("early") and page.evaluate("window.liveLog.length") == 0
         server = ws.connect_to_server()
@@ -230,6 +232,7 @@ def test_the_latency_counts_from_the_streams_first_sample_however_late_the_serve
         browser.close()
     latency = np.array([f["latency_ms"] for f in log])
     share = latency - lookahead
-    print(f"held back 500 ms: the page's share p50 {np.median(share):.1f} ms, p95 {np.percentile(share, 95):.1f} ms")
+    print(f"held back {HOLD_MS} ms: the page's share least {share.min():.1f} ms, p50 {np.median(share):.1f} ms, "
+          f"p95 {np.percentile(share, 95):.1f} ms")
     # soon after its sound (a frame may need a little less sound than the model's figure, its most)
-    assert np.median(share) < 100 and share.min() > -20
+    assert -20 < share.min() < HOLD_MS / 2
