@@ -43,7 +43,7 @@ def alignment_errors(corpus: Corpus, reference: Path) -> tuple[np.ndarray, np.nd
     from synthesis.corpus.importer.transcripts import read_transcript
 
     refs = {p.stem: p for p in sorted(reference.rglob("*")) if p.suffix.lower() in TRANSCRIPT_EXTS[1:]}
-    errors, inside, n = [], [], 0
+    errors, where, n = [], [], 0
     for utt in corpus.ids():
         if utt not in refs or not corpus.path(utt, "words.lab").is_file():
             continue
@@ -56,9 +56,9 @@ def alignment_errors(corpus: Corpus, reference: Path) -> tuple[np.ndarray, np.nd
             a = [t for s, e in ref.times for t in (s, e)]
             b = [t for s, e in ours for t in (s, e)]
         errors += list(np.subtract(b, a))
-        inside += [START] + [INSIDE] * (len(a) - 2) + [END]
+        where += [START] + [INSIDE] * (len(a) - 2) + [END]
         n += 1
-    return np.array(errors), np.array(inside, int), n
+    return np.array(errors), np.array(where, int), n
 
 
 def inner_lip_opening(lm: np.ndarray, names: list[str]) -> np.ndarray:
