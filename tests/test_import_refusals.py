@@ -112,6 +112,19 @@ def test_the_good_recordings_are_imported_and_the_summary_counts_both(refusals):
     assert problems == []
 
 
+def test_the_import_report_counts_each_kind_of_refusal_and_names_its_first_file(refusals, capsys):
+    import argparse
+
+    from synthesis.corpus.importer.report import cmd_report
+
+    cmd_report(argparse.Namespace(corpus=str(refusals["out"]), reference=None, figures=None))
+    rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.strip().startswith("refused ")]
+    assert sum(int(ln.split()[1].rstrip(":")) for ln in rows) == 9
+    twins = [ln for ln in rows if "duplicate stem" in ln]
+    assert len(twins) == 1 and twins[0].split()[1] == "2:" and "; the first: " in twins[0]
+    assert "twin.mp4" in twins[0].split("; the first: ")[1]
+
+
 def test_nothing_half_written_is_left(refusals):
     out = refusals["out"]
     names = {p.name for p in out.iterdir()}

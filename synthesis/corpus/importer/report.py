@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import re
 import sys
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -148,13 +147,13 @@ def jitter(corpus: Corpus, ids: list[str]) -> tuple[float, float]:
     return rms(all_d2), rms(rest_d2)
 
 
-def refusal_kinds(refused: list[str]) -> Counter:
-    """How many refusals of each kind: the reason with the file, numbers and quoted words taken out."""
-    kinds = Counter()
+def refusal_kinds(refused: list[str]) -> dict[str, list[str]]:
+    """The refusals by kind (the reason with the file, numbers and quoted words taken out), most first."""
+    kinds: dict[str, list[str]] = {}
     for line in refused:
         reason = line.split(": ", 1)[1] if ": " in line else line
-        kinds[re.sub(r"'[^']*'|\d+(\.\d+)?", "_", reason.split(" (")[0])] += 1
-    return kinds
+        kinds.setdefault(re.sub(r"'[^']*'|\d+(\.\d+)?", "_", reason.split(" (")[0]), []).append(line)
+    return dict(sorted(kinds.items(), key=lambda kv: -len(kv[1])))
 
 
 def cmd_report(args) -> int:
@@ -164,8 +163,8 @@ def cmd_report(args) -> int:
     if report_path.is_file():
         rep = json.loads(report_path.read_text())
         print(f"{c.root}: {rep['imported']} recordings imported, {len(rep['refused'])} refused")
-        for kind, n in refusal_kinds(rep["refused"]).most_common():
-            print(f"  refused {n:4d}: {kind}")
+        for kind, lines in refusal_kinds(rep["refused"]).items():
+            print(f"  refused {len(lines):4d}: {kind}; the first: {lines[0]}")
         if rep.get("notes"):
             print(f"  {len(rep['notes'])} imported with notes (gaps interpolated, streams shifted, ...)")
     print(f"corpus {c.root}: {len(ids)} utterances (train {len(c.ids('train'))}, val {len(c.ids('val'))}, "
