@@ -77,7 +77,7 @@ def test_the_voice_activity_detector_bounds_the_sentences_two_ends():
     assert abs(spoken[0][1] - t.times[0][0]) < 0.01 and abs(spoken[-1][2] - t.times[-1][1]) < 0.01
     assert phones[1].label == "p" and phones[1].start == pytest.approx(spoken[0][1])
     assert phones[-2].end == pytest.approx(spoken[-1][2]) and phones[-1].label == "sil"
-    span = vad.speech_span(to_pcm16k(d.audio, d.rate))
+    span = vad.heard_span(to_pcm16k(d.audio, d.rate))
     assert span[0] == pytest.approx(spoken[0][1]) and span[1] == pytest.approx(spoken[-1][2])
 
 

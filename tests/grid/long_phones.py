@@ -9,9 +9,7 @@ from collections import Counter
 sys.path.insert(0, ".")
 import numpy as np  # noqa: E402
 
-from synthesis.corpus import Corpus  # noqa: E402
-
-SILENCES = {"sil", "sp"}
+from synthesis.corpus import SILENCES, Corpus  # noqa: E402
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("corpus")

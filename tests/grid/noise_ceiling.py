@@ -9,15 +9,13 @@ sys.path.insert(0, ".")
 import numpy as np  # noqa: E402
 
 from synthesis.corpus import Corpus  # noqa: E402
-from synthesis.corpus.format import speech_span  # noqa: E402
+from synthesis.objective.evaluate import speech_frames  # noqa: E402
 
 c = Corpus(sys.argv[1])
 second, centred = [], []
 for u in c.ids("test"):
     y = c.visual(u).astype(np.float64)
-    start, end = speech_span(c.phones(u))
-    t = np.arange(len(y)) / c.fps
-    sp = np.flatnonzero((t >= start) & (t < end))
+    sp = speech_frames(c.phones(u), len(y), c.fps)
     second.append(y[sp[1:-1]] - (y[sp[:-2]] + y[sp[2:]]) / 2)
     centred.append(y[sp] - y[sp].mean(0))
 noise = (np.concatenate(second) ** 2).mean(0) / 1.5

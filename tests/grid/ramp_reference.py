@@ -8,25 +8,29 @@ sys.path.insert(0, ".")
 import numpy as np  # noqa: E402
 
 from synthesis.corpus import Corpus, rest_frames  # noqa: E402
-from synthesis.corpus.format import speech_span  # noqa: E402
+from synthesis.objective.evaluate import speech_frames  # noqa: E402
 
-c=Corpus(sys.argv[1])
-E0=[];E1=[];E2=[];V=[]
-for u in c.ids('test')+c.ids('val'):
-    y=c.visual(u); n=len(y); ph=c.phones(u)
-    rest=rest_frames(ph,n,c.fps); t=np.arange(n)/c.fps; s,e=speech_span(ph)
-    lead=rest&(t<s); trail=rest&(t>=e)
-    sp=(t>=s)&(t<e)
-    if not lead.any() or not trail.any() or sp.sum()<5: continue
-    a,b=y[lead].mean(0),y[trail].mean(0)
-    ta,tb=t[lead].mean(),t[trail].mean()
-    w=np.clip((t-ta)/(tb-ta),0,1)[:,None]
-    ramp=a+(b-a)*w
-    ys=y[sp]
-    E0.append((ys**2).sum(0)); E1.append(((ys-ramp[sp])**2).sum(0)); V.append(((ys-ys.mean(0))**2).sum(0)); E2.append(sp.sum())
-E0=np.sum(E0,0);E1=np.sum(E1,0);V=np.sum(V,0)
-print("modes   still-face error   ramp error   ratio   within-speech var")
-for k in list(range(8))+[10,20,30,40,46]:
-    print(f"{k+1:3d} {E0[k]/sum(E2):12.1f} {E1[k]/sum(E2):12.1f} {E1[k]/E0[k]:7.2f} {V[k]/sum(E2):10.1f}")
-print(f"all {E0.sum() / sum(E2):12.1f} {E1.sum() / sum(E2):12.1f} {E1.sum() / E0.sum():7.2f}")
-print(f"modes 6-{len(E0)}: ramp error / still-face error {E1[5:].sum() / E0[5:].sum():.2f}")
+c = Corpus(sys.argv[1])
+still, ramped, within, frames = 0.0, 0.0, 0.0, 0
+for u in c.ids("test") + c.ids("val"):
+    y, phones = c.visual(u), c.phones(u)
+    t = np.arange(len(y)) / c.fps
+    sp = speech_frames(phones, len(y), c.fps)
+    rest = rest_frames(phones, len(y), c.fps)
+    lead, trail = rest & (t < t[sp[0]]), rest & (t > t[sp[-1]])
+    if not lead.any() or not trail.any() or len(sp) < 5:
+        continue
+    ta, tb = t[lead].mean(), t[trail].mean()
+    w = np.clip((t[sp] - ta) / (tb - ta), 0, 1)[:, None]
+    ramp = y[lead].mean(0) + (y[trail].mean(0) - y[lead].mean(0)) * w
+    ys = y[sp]
+    still = still + (ys ** 2).sum(0)
+    ramped = ramped + ((ys - ramp) ** 2).sum(0)
+    within = within + ((ys - ys.mean(0)) ** 2).sum(0)
+    frames += len(sp)
+print("mode  still-face error  ramp error  ratio  within-speech variance")
+for k in list(range(8)) + [10, 20, 30, 40, len(still) - 1]:
+    print(f"{k + 1:4d}  {still[k] / frames:16.1f}  {ramped[k] / frames:10.1f}  {ramped[k] / still[k]:5.2f}  "
+          f"{within[k] / frames:22.1f}")
+print(f" all  {still.sum() / frames:16.1f}  {ramped.sum() / frames:10.1f}  {ramped.sum() / still.sum():5.2f}")
+print(f"modes 6-{len(still)}: ramp error / still-face error {ramped[5:].sum() / still[5:].sum():.2f}")

@@ -39,8 +39,8 @@ def _realign(job: tuple[str, str, str]) -> tuple[str, str | None]:
     _ALIGNER = _ALIGNER or Aligner()
     try:
         audio, rate = read_audio(src / "audio.wav")
-        phones, words = _ALIGNER.align(audio.mean(axis=1) if audio.ndim > 1 else audio, rate,
-                                       read_transcript(src / "text.txt").words, where=src / "text.txt")
+        phones, words = _ALIGNER.align(audio, rate, read_transcript(src / "text.txt").words,  # audio.wav is mono
+                                       where=src / "text.txt")
     except ValueError as exc:
         return utt, str(exc)
     tmp = dst.with_name(dst.name + ".partial")

@@ -121,14 +121,14 @@ class Aligner:
         the phones are aligned inside each word's span of the word pass, as with ``times``. Without
         ``times``, the speech's two ends are the voice activity detector's (:func:`bound_ends`).
         """
-        from synthesis.corpus.importer.vad import speech_span
+        from synthesis.corpus.importer.vad import heard_span
 
         self.check_words(words, where)
         duration = len(audio) / rate
         span = None
         if times is None:
             pcm = to_pcm16k(audio, rate)
-            span = speech_span(pcm)
+            span = heard_span(pcm)
             path, segs = self._align(pcm, words)
             got = [w for w, _, _ in path or [] if not _is_silence(w)]
             if len(got) != len(words):

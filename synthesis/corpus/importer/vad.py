@@ -37,7 +37,7 @@ def _model():
         return load_silero_vad()
 
 
-def speech_span(pcm: bytes) -> tuple[float, float] | None:
+def heard_span(pcm: bytes) -> tuple[float, float] | None:
     """(start s, end s) from the first to the last speech Silero finds in 16 kHz 16-bit mono ``pcm``, the
     start opened by ``ONSET_LEAD_S``; None where it finds none."""
     import torch
