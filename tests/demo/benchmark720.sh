@@ -8,8 +8,7 @@ set -euo pipefail
 WORK=$1; C=$WORK/corpus; M=$WORK/models
 PY=${PY:-.venv/bin/python}
 mkdir -p "$WORK/logs" "$M"
-stamp() { echo "$(date +%T) $* (load $(cut -d' ' -f1-3 /proc/loadavg))" | tee -a "$WORK/logs/pipeline.log"; }
-timed() { local name=$1; shift; local t0=$SECONDS; stamp "start $name"; "$@" > "$WORK/logs/$name.log" 2>&1; stamp "done $name in $((SECONDS - t0)) s"; }
+source "$(dirname "$0")/../steps.sh"
 
 [ -f "$C/corpus.json" ] || timed corpus $PY -m synthesis corpus build "$C" --workers 2
 [ -f "$C/features.json" ] || timed features $PY -m synthesis features "$C" --workers 2

@@ -7,8 +7,7 @@ set -euo pipefail
 CORPUS=$1; WORK=$2; EPOCHS=${3:-40}; PATIENCE=${4:-8}
 PY=${PY:-.venv/bin/python}
 mkdir -p "$WORK/logs" "$WORK/models"
-stamp() { echo "$(date +%T) $*" | tee -a "$WORK/logs/pipeline.log"; }
-timed() { local name=$1; shift; local t0=$SECONDS; stamp "start $name: $*"; "$@" > "$WORK/logs/$name.log" 2>&1; stamp "done $name in $((SECONDS - t0)) s"; }
+source "$(dirname "$0")/../steps.sh"
 
 [ -f "$CORPUS/features.json" ] && [ "$(find "$CORPUS" -name visual.npy | wc -l)" -ge "$(python3 -c "import json,sys; s=json.load(open('$CORPUS/corpus.json'))['split']; print(sum(map(len, s.values())))")" ] \
   || timed features $PY -m synthesis features "$CORPUS" --workers 2

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from synthesis.corpus import Corpus, read_lab
+from synthesis.corpus import SILENCES, Corpus, read_lab
 
 BILABIALS = ("p", "b", "m")
 START, INSIDE, END = 0, 1, 2  # where a word boundary is in its sentence
@@ -47,7 +47,7 @@ def alignment_errors(corpus: Corpus, reference: Path) -> tuple[np.ndarray, np.nd
         if utt not in refs or not corpus.path(utt, "words.lab").is_file():
             continue
         ref = read_transcript(refs[utt])
-        ours = [(w.start, w.end) for w in read_lab(corpus.path(utt, "words.lab")) if w.label not in ("sil", "sp")]
+        ours = [(w.start, w.end) for w in read_lab(corpus.path(utt, "words.lab")) if w.label not in SILENCES]
         if ref.times is None or len(ref.times) != len(ours):
             continue
         a, b = word_boundaries(ref.times), word_boundaries(ours)
