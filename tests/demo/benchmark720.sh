@@ -7,7 +7,7 @@
 set -euo pipefail
 WORK=$1; C=$WORK/corpus; M=$WORK/models
 PY=${PY:-.venv/bin/python}
-mkdir -p "$WORK/logs" "$M"
+mkdir -p "$M"
 source "$(dirname "$0")/../steps.sh"
 
 [ -f "$C/corpus.json" ] || timed corpus $PY -m synthesis corpus build "$C" --workers 2

@@ -6,7 +6,7 @@
 set -euo pipefail
 CORPUS=$1; WORK=$2; EPOCHS=${3:-40}; PATIENCE=${4:-8}
 PY=${PY:-.venv/bin/python}
-mkdir -p "$WORK/logs" "$WORK/models"
+mkdir -p "$WORK/models"
 source "$(dirname "$0")/../steps.sh"
 
 [ -f "$CORPUS/features.json" ] && [ "$(find "$CORPUS" -name visual.npy | wc -l)" -ge "$(python3 -c "import json,sys; s=json.load(open('$CORPUS/corpus.json'))['split']; print(sum(map(len, s.values())))")" ] \
