@@ -196,6 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
         if name != "search":
             p.add_argument("--lr", type=float, default=1e-4, help="learning rate of every cell (the paper's 1e-4)")
         p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--workers", type=int, default=1,
+                       help="cells trained at once, each in its own process at one torch thread (on a CPU, one a "
+                            "core: two one-thread trainings finish sooner than one at two threads)")
         if name == "search":
             p.add_argument("--trials", type=int, default=20)
 

@@ -122,3 +122,24 @@ def test_a_corpus_without_features_is_refused_with_the_file(tmp_path):
     (tmp_path / "c" / "u000" / "mfcc.npy").unlink()
     with pytest.raises(ValueError, match=r"u000/mfcc.npy: missing \(run `python -m synthesis features"):
         experiment_mfcc(corpus, tmp_path / "m", epochs=1, base=SMALL, n_mfccs=(13,))
+
+
+def test_cells_train_in_two_worker_processes_and_resume_alike(tmp_path, capfd):
+    corpus = fake_corpus(tmp_path / "c")
+    grid = dict(epochs=2, base=SMALL, audio_windows=(8, 16), visual_windows=(1, 3))
+    alone = experiment_windows(corpus, tmp_path / "one", **grid)
+    out = tmp_path / "two"
+    both = experiment_windows(corpus, out, workers=2, **grid)
+    assert [(r["audio_window"], r["visual_window"]) for r in both] == [(8, 1), (16, 1), (8, 3), (16, 3)]
+    # one torch thread a worker against this process's threads: the same networks to float rounding
+    for a, b in zip(alone, both):
+        assert b["val_mse"] == pytest.approx(a["val_mse"], rel=1e-3) and b["best_epoch"] == a["best_epoch"]
+    assert "epoch 2/2, val" in capfd.readouterr().err  # each worker's progress (its own stderr), one line an epoch
+    assert not list(out.glob("*.ckpt"))  # every finished cell's checkpoint removed
+    rows = (out / "results.csv").read_text().splitlines()
+    (out / "results.csv").write_text("\n".join(rows[:-2]) + "\n")  # two cells lost: both run again, in workers
+    again = experiment_windows(corpus, out, workers=2, **grid)
+    assert "2 of 4 cells done" in capfd.readouterr().out
+    assert sorted(r["val_mse"] for r in again) == pytest.approx(sorted(r["val_mse"] for r in both), rel=1e-6)
+    with pytest.raises(ExperimentError, match="--workers 0 must be at least 1"):
+        experiment_windows(corpus, out, workers=0, **grid)

@@ -118,56 +118,117 @@ def _append(out: Path, row: dict) -> None:
         w.writerow(row)
 
 
-def run_cells(out: Path, settings: dict, cells: list[dict], train_cell, *, desc: str) -> list[dict]:
+def run_cells(out: Path, settings: dict, cells: list[dict], train_cell, *, desc: str, workers: int = 1) -> list[dict]:
     """Run every cell not yet in ``out/results.csv``; return all finished rows in the order of ``cells``.
 
     ``cells`` are dicts of the cell's parameters (its key); ``train_cell(cell, checkpoint, progress)``
-    returns the result columns.
+    returns the result columns. With ``workers`` > 1, that many cells train at once, each in a spawned
+    process at one torch thread (``train_cell`` must then pickle, as :class:`CellTrainer` does); rows
+    are appended here, in the order the cells finish.
     """
     from tqdm import tqdm
 
+    from synthesis.workers import worker_results
+
+    if workers < 1:
+        raise ExperimentError(f"--workers {workers} must be at least 1")
     done = _prepare(out, settings)
     key = lambda c: tuple(str(c[k]) for k in cells[0])  # noqa: E731
     finished = {key(r): r for r in done}
     todo = [c for c in cells if key(c) not in finished]
     if finished:
         print(f"{out}: {len(finished)} of {len(cells)} cells done, resuming")
-    for cell in tqdm(todo, desc=desc, unit="cell"):
-        ckpt = out / ("cell-" + "-".join(f"{k}{v}" for k, v in cell.items()) + ".ckpt")
-        bar = EpochBar(desc="  " + " ".join(f"{k}={v}" for k, v in cell.items()), leave=False)
-        t0 = time.time()
-        try:
-            result = train_cell(cell, ckpt, bar)
-        finally:
-            bar.close()
-        row = {**cell, **result, "seconds": round(time.time() - t0, 1)}
+
+    def record(cell: dict, result: dict, seconds: float) -> None:
+        row = {**cell, **result, "seconds": round(seconds, 1)}
         _append(out, row)
-        ckpt.unlink(missing_ok=True)
+        _checkpoint(out, cell).unlink(missing_ok=True)
         finished[key(cell)] = row
+
+    if workers > 1 and len(todo) > 1:
+        jobs = [(cell, str(_checkpoint(out, cell))) for cell in todo]
+        with worker_results(_cell_in_worker, jobs, workers=workers, initializer=_init_cell_worker,
+                            initargs=(train_cell,)) as results:
+            for cell, result, seconds in tqdm(results, total=len(jobs), desc=desc, unit="cell"):
+                record(cell, result, seconds)
+    else:
+        for cell in tqdm(todo, desc=desc, unit="cell"):
+            bar = EpochBar(desc="  " + _label(cell), leave=False)
+            t0 = time.time()
+            try:
+                result = train_cell(cell, _checkpoint(out, cell), bar)
+            finally:
+                bar.close()
+            record(cell, result, time.time() - t0)
     return [finished[key(c)] for c in cells]
 
 
-def _trainer(train: list[Recording], val: list[Recording], base: SWDNNConfig, train_config: TrainConfig,
-             device: str | None):
-    """A ``train_cell`` that trains ``base`` with the cell's fields replaced."""
-    def train_cell(cell: dict, ckpt: Path, progress) -> dict:
+def _checkpoint(out: Path, cell: dict) -> Path:
+    return out / ("cell-" + "-".join(f"{k}{v}" for k, v in cell.items()) + ".ckpt")
+
+
+def _label(cell: dict) -> str:
+    return " ".join(f"{k}={v}" for k, v in cell.items())
+
+
+_WORKER: dict = {}
+
+
+def _init_cell_worker(train_cell) -> None:
+    """A cell worker's set-up: one torch thread (two one-thread trainings on two cores finish sooner than
+    one at two threads), and the trainer, sent once per worker rather than once per cell."""
+    import torch
+
+    torch.set_num_threads(1)
+    _WORKER["train_cell"] = train_cell
+
+
+def _cell_in_worker(job: tuple[dict, str]) -> tuple[dict, dict, float]:
+    cell, ckpt = job
+    t0 = time.time()
+    result = _WORKER["train_cell"](cell, Path(ckpt), _EpochLines(_label(cell)))
+    return cell, result, time.time() - t0
+
+
+class _EpochLines:
+    """A worker's progress: one line per epoch on stderr (bars of several processes would overwrite
+    each other; the parent's bar counts the cells)."""
+
+    def __init__(self, label: str):
+        self.label = label
+
+    def __call__(self, r: dict) -> None:
+        import sys
+
+        if r.get("val_mse") is not None:
+            print(f"  {self.label}: epoch {r['epoch']}/{r['epochs']}, val {r['val_mse']:.4f} "
+                  f"(best {r['best_val_mse']:.4f} @{r['best_epoch']})", file=sys.stderr, flush=True)
+
+
+class CellTrainer:
+    """A ``train_cell`` that trains ``base`` with the cell's fields replaced; a class, not a closure, so
+    that it pickles into worker processes."""
+
+    def __init__(self, train: list[Recording], val: list[Recording], base: SWDNNConfig, train_config: TrainConfig,
+                 device: str | None):
+        self.train, self.val, self.base, self.train_config, self.device = train, val, base, train_config, device
+
+    def __call__(self, cell: dict, ckpt: Path, progress) -> dict:
         model_fields = {k: v for k, v in cell.items() if k in SWDNNConfig.__dataclass_fields__}
         train_fields = {k: v for k, v in cell.items() if k in TrainConfig.__dataclass_fields__}
-        cfg = replace(base, visual_dims=train[0].visual.shape[1], **model_fields)
-        tcfg = replace(train_config, **train_fields)
+        cfg = replace(self.base, visual_dims=self.train[0].visual.shape[1], **model_fields)
+        tcfg = replace(self.train_config, **train_fields)
         n = cfg.n_mfcc
         try:
-            r = fit(cfg, _first_mfccs(train, n), _first_mfccs(val, n), tcfg, device=device or default_device(),
-                    checkpoint=ckpt, progress=progress)
+            r = fit(cfg, _first_mfccs(self.train, n), _first_mfccs(self.val, n), tcfg,
+                    device=self.device or default_device(), checkpoint=ckpt, progress=progress)
         except TrainError as exc:  # a diverging trial of the search is a result, not a failure
             if "diverged" not in str(exc):
                 raise
             return {"val_mse": math.inf, "val_mse_raw": math.inf, "best_epoch": 0, "epochs": 0}
         return {"val_mse": round(r.best_val_mse, 6),
-                "val_mse_raw": round(raw_validation_mse(r.net, r.normaliser, _first_mfccs(val, n)), 1),
+                "val_mse_raw": round(raw_validation_mse(r.net, r.normaliser, _first_mfccs(self.val, n)), 1),
                 "best_epoch": r.best_epoch, "epochs": len(r.history)}
-
-    return train_cell
 
 
 def _settings(name: str, corpus: Corpus, epochs: int, seed: int, base: SWDNNConfig, **more) -> dict:
@@ -184,15 +245,15 @@ def window_cells(audio_windows=AUDIO_WINDOWS, visual_windows=VISUAL_WINDOWS, fps
 
 def experiment_windows(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int = 0, lr: float = 1e-4,
                        base: SWDNNConfig = SWDNNConfig(), audio_windows=AUDIO_WINDOWS,
-                       visual_windows=VISUAL_WINDOWS, device: str | None = None) -> list[dict]:
+                       visual_windows=VISUAL_WINDOWS, device: str | None = None, workers: int = 1) -> list[dict]:
     """Table 1: validation MSE for each audio x visual window; writes results.csv, table1.csv, table1.png."""
     train, val = _load(corpus)
     base = replace(base, fps=corpus.fps)
     cells = window_cells(audio_windows, visual_windows, corpus.fps)
     rows = run_cells(out, _settings("windows", corpus, epochs, seed, base, lr=lr, audio_windows=list(audio_windows),
                                     visual_windows=list(visual_windows)),
-                     cells, _trainer(train, val, base, TrainConfig(epochs=epochs, seed=seed, lr=lr), device),
-                     desc="Table 1 cells")
+                     cells, CellTrainer(train, val, base, TrainConfig(epochs=epochs, seed=seed, lr=lr), device),
+                     desc="Table 1 cells", workers=workers)
     baselines = mean_baseline(train, val)
     with (out / "table1.csv").open("w", newline="") as f:
         w = csv.writer(f)
@@ -220,14 +281,15 @@ def experiment_windows(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int
 
 
 def experiment_mfcc(corpus: Corpus, out: Path, *, epochs: int = 20, seed: int = 0, lr: float = 1e-4,
-                    base: SWDNNConfig = SWDNNConfig(), n_mfccs=N_MFCCS, device: str | None = None) -> list[dict]:
+                    base: SWDNNConfig = SWDNNConfig(), n_mfccs=N_MFCCS, device: str | None = None,
+                    workers: int = 1) -> list[dict]:
     """Figure 1: validation MSE against the number of MFCCs (340 ms / 100 ms windows by default)."""
     train, val = _load(corpus)
     base = replace(base, fps=corpus.fps)
     cells = [{"n_mfcc": n} for n in n_mfccs]
     rows = run_cells(out, _settings("mfcc", corpus, epochs, seed, base, lr=lr, n_mfccs=list(n_mfccs)), cells,
-                     _trainer(train, val, base, TrainConfig(epochs=epochs, seed=seed, lr=lr), device),
-                     desc="Figure 1 cells")
+                     CellTrainer(train, val, base, TrainConfig(epochs=epochs, seed=seed, lr=lr), device),
+                     desc="Figure 1 cells", workers=workers)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -277,7 +339,7 @@ def search_trials(trials: int, seed: int) -> list[dict]:
 
 def experiment_search(corpus: Corpus, out: Path, *, trials: int = 20, epochs: int = 20, seed: int = 0,
                       base: SWDNNConfig = SWDNNConfig(audio_window=24, n_mfcc=40, visual_window=3),
-                      device: str | None = None) -> list[dict]:
+                      device: str | None = None, workers: int = 1) -> list[dict]:
     """The paper's randomised search (24-frame audio window, 40 MFCCs, 3 visual frames); trials ranked."""
     if trials < 1:
         raise ExperimentError(f"--trials {trials} must be at least 1")
@@ -286,7 +348,8 @@ def experiment_search(corpus: Corpus, out: Path, *, trials: int = 20, epochs: in
     cells = search_trials(trials, seed)
     # the trial count is not a setting: more trials later extend the same search
     rows = run_cells(out, _settings("search", corpus, epochs, seed, base), cells,
-                     _trainer(train, val, base, TrainConfig(epochs=epochs, seed=seed), device), desc="search trials")
+                     CellTrainer(train, val, base, TrainConfig(epochs=epochs, seed=seed), device), desc="search trials",
+                     workers=workers)
     ranked = sorted(rows, key=lambda r: r["val_mse"])
     pd.DataFrame(ranked).rename(lambda i: i + 1).rename_axis("rank").to_csv(out / "ranked.csv", lineterminator="\r\n")
     _plot_search(ranked, out / "search.png", title=f"randomised search: {corpus.name}, {epochs} epochs per trial")
@@ -377,7 +440,8 @@ def _check_epochs(args) -> None:
 def cmd_windows(args) -> int:
     _check_epochs(args)
     t0 = time.time()
-    experiment_windows(Corpus(args.corpus), _out(args, "windows"), epochs=args.epochs, seed=args.seed, lr=args.lr)
+    experiment_windows(Corpus(args.corpus), _out(args, "windows"), epochs=args.epochs, seed=args.seed, lr=args.lr,
+                       workers=args.workers)
     print(f"{time.time() - t0:.0f} s; results in {_out(args, 'windows')}")
     return 0
 
@@ -385,7 +449,8 @@ def cmd_windows(args) -> int:
 def cmd_mfcc(args) -> int:
     _check_epochs(args)
     t0 = time.time()
-    experiment_mfcc(Corpus(args.corpus), _out(args, "mfcc"), epochs=args.epochs, seed=args.seed, lr=args.lr)
+    experiment_mfcc(Corpus(args.corpus), _out(args, "mfcc"), epochs=args.epochs, seed=args.seed, lr=args.lr,
+                    workers=args.workers)
     print(f"{time.time() - t0:.0f} s; results in {_out(args, 'mfcc')}")
     return 0
 
@@ -394,6 +459,6 @@ def cmd_search(args) -> int:
     _check_epochs(args)
     t0 = time.time()
     experiment_search(Corpus(args.corpus), _out(args, "search"), trials=args.trials, epochs=args.epochs,
-                      seed=args.seed)
+                      seed=args.seed, workers=args.workers)
     print(f"{time.time() - t0:.0f} s; results in {_out(args, 'search')}")
     return 0

@@ -1,6 +1,7 @@
 #!/bin/bash
 # The full 720-sentence demo-talker benchmark of docs/results.md, step by step: corpus, features, SW-DNN and
-# frame-wise DNN (40 epochs at lr 0.1) beside the HMMI, evaluate, Figure 1 and Table 1 (5 epochs a cell).
+# frame-wise DNN (40 epochs at lr 0.1) beside the HMMI, evaluate, Figure 1 and Table 1 (5 epochs a cell, two cells at
+# once at one thread each).
 # Every step resumes (the corpus, the trainings and the experiments' cells checkpoint), and one whose output
 # exists is skipped, so the script can be run again after a stop. Usage: tests/demo/benchmark720.sh WORK
 # Run from the repository root with nohup; every step logs to WORK/logs/STEP.log, times to WORK/logs/pipeline.log.
@@ -25,6 +26,6 @@ for m in swdnn framewise hmmi; do [ -f "$M/$m.pt" ] || { stamp "no $m model: see
 
 [ -f "$WORK/eval/table2.csv" ] || timed evaluate $PY -m synthesis evaluate "$C" --model SW-DNN="$M/swdnn.pt" \
     --model HMMI="$M/hmmi.pt" --framewise "$M/framewise.pt" --out "$WORK/eval"
-timed figure1 env OMP_NUM_THREADS=2 $PY -m synthesis experiment mfcc "$C" --epochs 5 --lr 0.1
-timed table1 env OMP_NUM_THREADS=2 $PY -m synthesis experiment windows "$C" --epochs 5 --lr 0.1
+timed figure1 $PY -m synthesis experiment mfcc "$C" --epochs 5 --lr 0.1 --workers 2
+timed table1 $PY -m synthesis experiment windows "$C" --epochs 5 --lr 0.1 --workers 2
 stamp "benchmark finished"
