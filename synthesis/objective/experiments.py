@@ -8,7 +8,8 @@ the same; the epoch is chosen on it) and in raw AAM units (``val_mse_raw``, the 
 the high-variance parameters dominate). A cell's result is appended to
 ``results.csv`` as soon as it finishes, and a cell in progress checkpoints every epoch, so an interrupted
 experiment resumes where it stopped. ``settings.json`` records the experiment's settings; a folder
-holding results of other settings is refused.
+holding results of other settings is refused. ``--workers N`` trains N cells at once, each in its own
+process at one torch thread.
 
 Unless an experiment varies them, cells use the defaults of ``train swdnn``: 3 x 2000 ReLU units,
 dropout 0.5, SGD with Nesterov momentum 0.9 at learning rate 1e-4, batch 128, 25 MFCCs, windows of 32
@@ -432,13 +433,15 @@ def _out(args, name: str) -> Path:
     return Path(args.out) if args.out else Path(args.corpus) / "experiments" / name
 
 
-def _check_epochs(args) -> None:
+def _check_args(args) -> None:
     if args.epochs < 1:
         raise ExperimentError(f"--epochs {args.epochs} must be at least 1")
+    if args.workers < 1:
+        raise ExperimentError(f"--workers {args.workers} must be at least 1")
 
 
 def cmd_windows(args) -> int:
-    _check_epochs(args)
+    _check_args(args)
     t0 = time.time()
     experiment_windows(Corpus(args.corpus), _out(args, "windows"), epochs=args.epochs, seed=args.seed, lr=args.lr,
                        workers=args.workers)
@@ -447,7 +450,7 @@ def cmd_windows(args) -> int:
 
 
 def cmd_mfcc(args) -> int:
-    _check_epochs(args)
+    _check_args(args)
     t0 = time.time()
     experiment_mfcc(Corpus(args.corpus), _out(args, "mfcc"), epochs=args.epochs, seed=args.seed, lr=args.lr,
                     workers=args.workers)
@@ -456,7 +459,7 @@ def cmd_mfcc(args) -> int:
 
 
 def cmd_search(args) -> int:
-    _check_epochs(args)
+    _check_args(args)
     t0 = time.time()
     experiment_search(Corpus(args.corpus), _out(args, "search"), trials=args.trials, epochs=args.epochs,
                       seed=args.seed, workers=args.workers)
