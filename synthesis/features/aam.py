@@ -506,11 +506,13 @@ class AAM:
         landmarks = np.asarray(landmarks, np.float64)
         if len(frames) != len(landmarks):
             raise AAMError(f"{len(frames)} frames but {len(landmarks)} landmark frames")
-        d_shape, textures = self._shape_free(frames, landmarks)
+        return self._project(*self._shape_free(frames, landmarks), reference)
+
+    def _project(self, d_shape: np.ndarray, textures: np.ndarray, reference: Reference | None = None) -> np.ndarray:
+        """(frames, n_params) ``y`` of aligned mesh offsets and shape-free textures (:meth:`_shape_free`'s),
+        their motion from ``reference`` (by default the canvas frame's)."""
         shape0, texture0 = self._origin(reference)
-        d_shape -= shape0
-        textures -= texture0
-        return (d_shape @ self._shape_to_y + textures @ self._texture_to_y).astype(np.float32)
+        return ((d_shape - shape0) @ self._shape_to_y + (textures - texture0) @ self._texture_to_y).astype(np.float32)
 
     def shape(self, y: np.ndarray, reference: Reference | None = None) -> np.ndarray:
         """Landmarks of ``y`` at the mean pose: (n_params,) -> (points, 2) px, or (frames, n_params) -> (frames, points, 2)."""

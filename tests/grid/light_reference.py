@@ -24,17 +24,12 @@ skin = distance > float(sys.argv[3] if len(sys.argv) > 3 else 0.3) * mouth_width
 print(f"{skin.sum()} skin pixels of {len(skin)}")
 
 
-def encode(d_shape, textures, shape0, texture0):
-    return (d_shape - shape0) @ aam._shape_to_y + (textures - texture0) @ aam._texture_to_y
-
-
 r_plain, r_normalised, follows_mouth, share = [], [], [], []
 for u in c.ids("test")[:40]:
     landmarks, video = c.landmarks(u).astype(np.float64), read_video_frames(c.path(u, "video.mp4"))
     m = min(len(video), len(landmarks))
     reference = Reference.load(c.path(u, "reference.npz"))
     d_shape, textures = aam._shape_free(video[:m], landmarks[:m])
-    shape0, texture0 = aam._origin(reference)
     rgb, ref_rgb = textures.reshape(m, -1, 3), reference.texture.reshape(-1, 3)
     normalised, gains = np.empty_like(rgb), []
     for ch in range(3):
@@ -42,8 +37,8 @@ for u in c.ids("test")[:40]:
         (gain, offset), *_ = np.linalg.lstsq(design, rgb[:, skin, ch].T, rcond=None)
         normalised[..., ch] = (rgb[..., ch] - offset[:, None]) / gain[:, None]
         gains.append(gain)
-    y = encode(d_shape, textures, shape0, texture0)
-    y_light_free = encode(d_shape, normalised.reshape(m, -1), shape0, texture0)
+    y = aam._project(d_shape, textures, reference).astype(np.float64)
+    y_light_free = aam._project(d_shape, normalised.reshape(m, -1), reference).astype(np.float64)
     sp = speech_frames(c.phones(u), m, c.fps)
     pred = np.load(f"{sys.argv[2]}/predictions/SW-DNN/{u}.npy")[:m]
     r_plain.append(sentence_correlation(pred[sp], y[sp]))
