@@ -6,7 +6,7 @@
 # exists is skipped, so the script can be run again after a stop. Usage: tests/demo/benchmark720.sh WORK
 # Run from the repository root with nohup; every step logs to WORK/logs/STEP.log, times to WORK/logs/pipeline.log.
 set -euo pipefail
-WORK=$1; C=$WORK/corpus; M=$WORK/models
+WORK=$1; C=$WORK/harvard720; M=$WORK/models  # the corpus folder names the figures
 PY=${PY:-.venv/bin/python}
 mkdir -p "$M"
 source "$(dirname "$0")/../steps.sh"
