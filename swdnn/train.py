@@ -37,6 +37,7 @@ class TrainConfig:
     momentum: float = 0.9  # Nesterov; not given in the paper
     patience: int | None = None  # stop after this many epochs without a better validation MSE
     seed: int = 0
+    weight_decay: float = 0.0  # L2 penalty on every weight (SGD's); not in the paper, which regularises by dropout
 
     def __post_init__(self):
         if self.epochs < 1:
@@ -47,6 +48,8 @@ class TrainConfig:
             raise TrainError(f"lr={self.lr} must be positive")
         if not 0 <= self.momentum < 1:
             raise TrainError(f"momentum={self.momentum} must be in [0, 1)")
+        if not self.weight_decay >= 0:
+            raise TrainError(f"weight_decay={self.weight_decay} must be zero or positive")
         if self.patience is not None and self.patience < 1:
             raise TrainError(f"patience={self.patience} must be at least 1")
 
@@ -151,14 +154,16 @@ def fit(
 
     torch.manual_seed(train_config.seed)
     net = SWDNN(model_config).to(device)
-    opt = sgd(net, lr=train_config.lr, momentum=train_config.momentum)
+    opt = sgd(net, lr=train_config.lr, momentum=train_config.momentum, weight_decay=train_config.weight_decay)
     state = {"epoch": 0, "history": [], "best_val_mse": float("inf"), "best_epoch": 0, "best_state": None}
 
     ckpt_path = Path(checkpoint) if checkpoint is not None else None
     if ckpt_path is not None and ckpt_path.exists():
         ckpt = torch.load(ckpt_path, map_location=device, weights_only=True)
         same = (ckpt.get("model_config") == model_config.to_dict()
-                and {**ckpt.get("train_config", {}), "epochs": None} == {**asdict(train_config), "epochs": None}
+                # a checkpoint made before a setting existed was made at its default
+                and {**asdict(TrainConfig()), **ckpt.get("train_config", {}), "epochs": None}
+                == {**asdict(train_config), "epochs": None}
                 and ckpt.get("fingerprint") == fingerprint)
         if not same:
             raise TrainError(f"{ckpt_path}: a checkpoint of another configuration or other data; delete it "
@@ -211,13 +216,14 @@ def fit(
     return TrainResult(best, norm, state["best_epoch"], state["best_val_mse"], state["history"])
 
 
-def sgd(net: nn.Module, *, lr: float, momentum: float) -> torch.optim.SGD:
-    """SGD with Nesterov momentum; the fused kernel (one pass over the weights, ~7x faster a step on the
-    CPU than the per-tensor loop) where this torch has it."""
+def sgd(net: nn.Module, *, lr: float, momentum: float, weight_decay: float = 0.0) -> torch.optim.SGD:
+    """SGD with Nesterov momentum and an optional L2 penalty; the fused kernel (one pass over the weights,
+    ~7x faster a step on the CPU than the per-tensor loop) where this torch has it."""
+    kw = dict(lr=lr, momentum=momentum, nesterov=True, weight_decay=weight_decay)
     try:
-        return torch.optim.SGD(net.parameters(), lr=lr, momentum=momentum, nesterov=True, fused=True)
+        return torch.optim.SGD(net.parameters(), fused=True, **kw)
     except (RuntimeError, TypeError, ValueError):
-        return torch.optim.SGD(net.parameters(), lr=lr, momentum=momentum, nesterov=True)
+        return torch.optim.SGD(net.parameters(), **kw)
 
 
 def train_epoch(net: SWDNN, opt: torch.optim.Optimizer, audio: torch.Tensor, visual: torch.Tensor,

@@ -137,6 +137,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hidden", type=int, default=2000, help="units per hidden layer")
     p.add_argument("--layers", type=int, default=3, help="hidden layers")
     p.add_argument("--dropout", type=float, default=0.5, help="dropout on the hidden layers")
+    p.add_argument("--weight-decay", type=float, default=0.0, metavar="L2",
+                   help="L2 penalty on the weights (SGD's weight decay; not in the paper, 0 by default)")
     p.add_argument("--lr", type=float, default=1e-4, help="learning rate (SGD)")
     p.add_argument("--momentum", type=float, default=0.9, help="Nesterov momentum (not given in the paper)")
     p.add_argument("--batch-size", type=int, default=128, help="mini-batch size (not given in the paper)")

@@ -108,6 +108,30 @@ def test_a_resumed_run_equals_an_uninterrupted_one(tmp_path):
         fit(SMALL, train, val, TrainConfig(epochs=4, lr=0.02, batch_size=16), device="cpu", checkpoint=ckpt)
 
 
+def test_weight_decay_shrinks_the_weights_and_a_checkpoint_from_before_it_still_resumes(tmp_path):
+    train, val = synthetic(4, 0), synthetic(2, 1)
+    def weight_norm(result):
+        return sum(float((p.detach() ** 2).sum()) for name, p in result.net.named_parameters() if name.endswith("weight"))
+    plain = fit(SMALL, train, val, TrainConfig(epochs=3, lr=0.01, batch_size=16), device="cpu")
+    decayed = fit(SMALL, train, val, TrainConfig(epochs=3, lr=0.01, batch_size=16, weight_decay=0.5), device="cpu")
+    assert weight_norm(decayed) < 0.9 * weight_norm(plain)
+    with pytest.raises(TrainError, match="weight_decay=-0.1"):
+        TrainConfig(weight_decay=-0.1)
+    # a checkpoint written before the setting existed (no weight_decay in it) resumes at the default
+    ckpt = tmp_path / "old.ckpt"
+    fit(SMALL, train, val, TrainConfig(epochs=2, lr=0.01, batch_size=16), device="cpu", checkpoint=ckpt)
+    state = torch.load(ckpt, weights_only=True)
+    del state["train_config"]["weight_decay"]
+    torch.save(state, ckpt)
+    seen = []
+    fit(SMALL, train, val, TrainConfig(epochs=3, lr=0.01, batch_size=16), device="cpu", checkpoint=ckpt,
+        progress=seen.append)
+    assert [h["epoch"] for h in seen] == [2, 3]
+    with pytest.raises(TrainError, match="another configuration"):
+        fit(SMALL, train, val, TrainConfig(epochs=3, lr=0.01, batch_size=16, weight_decay=0.5), device="cpu",
+            checkpoint=ckpt)
+
+
 def test_training_refuses_mismatched_arrays():
     train, val = synthetic(2, 0), synthetic(1, 1)
     with pytest.raises(TrainError, match=r"mfcc must be \(frames, 5\)"):

@@ -323,7 +323,8 @@ def cmd_train(args) -> int:
                          hidden=args.hidden, layers=args.layers, dropout=args.dropout, fps=corpus.fps,
                          audio_shift=shift, visual_shift=visual_shift)
     train_config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-                               momentum=args.momentum, patience=args.patience, seed=args.seed)
+                               momentum=args.momentum, patience=args.patience, seed=args.seed,
+                               weight_decay=args.weight_decay)
     if not 1 <= args.mfcc <= 40:
         raise SWDNNError(f"--mfcc {args.mfcc} must be between 1 and 40")
     out = Path(args.out)
@@ -337,7 +338,8 @@ def cmd_train(args) -> int:
     print(f"SW-DNN: audio window {config.audio_window} frames (~{10 * config.audio_window + 20} ms, {centred}; "
           f"look-ahead {look:.1f} ms), visual "
           f"window {config.visual_window} frames ({1000 * config.visual_window / corpus.fps:.0f} ms), "
-          f"{config.n_mfcc} MFCCs, {config.layers} x {config.hidden} hidden, dropout {config.dropout}; "
+          f"{config.n_mfcc} MFCCs, {config.layers} x {config.hidden} hidden, dropout {config.dropout}"
+          + (f", weight decay {train_config.weight_decay:g}" if train_config.weight_decay else "") + "; "
           f"device {device}" + (f"; resuming from {checkpoint}" if checkpoint.exists() else ""))
     bar = EpochBar()
     t0 = time.time()
