@@ -6,8 +6,9 @@ render canvas at the mean pose, x right, y down. Three formats (``docs/live.md``
 
 - ``npy``: the parameters alone, (frames, n_params) float32: what ``python -m synthesis render`` reads.
 - ``csv``: one row per frame, columns ``frame, time_s, p00 ... p46`` and with the AAM
-  ``<landmark>_x, <landmark>_y`` for each landmark in order; plain comma-separated values with one header
-  row (``pandas.read_csv`` reads it as is).
+  ``<landmark>_x, <landmark>_y`` for each landmark in order, then ``aam_hash`` (the AAM's, in every row, so
+  that the landmarks are never read against another AAM's canvas); plain comma-separated values with one
+  header row (``pandas.read_csv`` reads it as is).
 - ``json``: one object: ``format``, ``fps``, ``frames``, ``n_params``, ``model``, ``aam_hash``,
   ``landmark_names`` (or null), ``units``, and per frame ``time_s`` (list), ``params`` (frames lists of
   n_params) and ``landmarks`` (frames lists of [x, y] per landmark, or null).
@@ -58,13 +59,13 @@ def _check(params, landmarks, landmark_names) -> np.ndarray:
     return params
 
 
-def to_csv(params: np.ndarray, *, fps: float, landmarks=None, landmark_names=None) -> str:
+def to_csv(params: np.ndarray, *, fps: float, landmarks=None, landmark_names=None, aam_hash: str = "") -> str:
     columns, table = trajectory_table(params, fps=fps, landmarks=landmarks, landmark_names=landmark_names)
     out = io.StringIO()
     w = csv.writer(out, lineterminator="\n")
-    w.writerow(columns)
+    w.writerow(columns + (["aam_hash"] if aam_hash else []))
     for row in table:
-        w.writerow([int(row[0])] + [f"{v:.9g}" for v in row[1:]])
+        w.writerow([int(row[0])] + [f"{v:.9g}" for v in row[1:]] + ([aam_hash] if aam_hash else []))
     return out.getvalue()
 
 
@@ -102,9 +103,10 @@ def encode(fmt: str, params: np.ndarray, *, fps: float, aam=None, landmark_names
         if landmark_names is None or len(landmark_names) != landmarks.shape[1]:
             landmark_names = [f"landmark_{i:02d}" for i in range(landmarks.shape[1])]
     if fmt == "csv":
-        return to_csv(params, fps=fps, landmarks=landmarks, landmark_names=landmark_names).encode()
+        return to_csv(params, fps=fps, landmarks=landmarks, landmark_names=landmark_names,
+                      aam_hash=aam.hash if aam is not None else "").encode()
     return to_json(params, fps=fps, landmarks=landmarks, landmark_names=landmark_names, model=model,
-                   aam_hash=getattr(aam, "hash", "") if aam is not None else "").encode()
+                   aam_hash=aam.hash if aam is not None else "").encode()
 
 
 def write(path: str | os.PathLike, fmt: str, params: np.ndarray, **kw) -> None:

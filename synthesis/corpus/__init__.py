@@ -13,6 +13,7 @@ from synthesis.corpus.format import (  # noqa: F401
     Phone,
     choose_sentences,
     fps_to_json,
+    lip_opening,
     parse_fps,
     read_lab,
     rest_frames,

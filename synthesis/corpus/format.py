@@ -115,6 +115,27 @@ def rest_frames(phones: list[Phone], n_frames: int, fps: float) -> np.ndarray:
     return rest
 
 
+def lip_opening(landmarks: np.ndarray, names: list[str]) -> np.ndarray:
+    """(frames,) how far the lips are apart, in mouth widths: the distance between the centroids of the
+    ``inner_lip_upper_*`` and the ``inner_lip_lower_*`` points over the distance between
+    ``outer_lip_left_corner`` and ``outer_lip_right_corner``.
+
+    Parameters
+    ----------
+    landmarks : np.ndarray [shape=(frames, points, 2)], px
+    names : the points' names, in order (``corpus.json``'s ``landmark_names``)
+    """
+    lm = np.asarray(landmarks, np.float64)
+    upper = [i for i, n in enumerate(names) if n.startswith("inner_lip_upper_")]
+    lower = [i for i, n in enumerate(names) if n.startswith("inner_lip_lower_")]
+    if not upper or not lower or "outer_lip_left_corner" not in names or "outer_lip_right_corner" not in names:
+        raise CorpusError("the landmark names have no inner_lip_upper_*, inner_lip_lower_*, outer_lip_left_corner "
+                          "and outer_lip_right_corner points to measure a lip opening by")
+    gap = np.linalg.norm(lm[:, lower].mean(1) - lm[:, upper].mean(1), axis=-1)
+    width = np.linalg.norm(lm[:, names.index("outer_lip_right_corner")] - lm[:, names.index("outer_lip_left_corner")], axis=-1)
+    return gap / np.maximum(width, 1e-9)
+
+
 class Corpus:
     """Read access to a corpus folder. Checking it is :func:`synthesis.corpus.check.check_corpus`."""
 

@@ -17,8 +17,10 @@ Three linear models, after Cootes, Edwards and Taylor (1998):
 
 :meth:`AAM.render` draws a vector ``y`` over real pixels: over a recorded frame at that frame's head pose
 (the similarity transform of its landmarks places the synthesised lower face), by default over the
-*canvas frame*, the one training frame whose aligned shape is nearest the mean shape. The mean of many
-frames is not a face one can draw on: on a real talker it is blurred by head motion and blinks. The
+*canvas frame*, a training frame at rest (in a sentence's leading or trailing silence) whose sentence's
+reference is near the median of the references, so the face drawn there rests with its mouth as the talker's
+does. The mean of many frames is not a face one can draw on: on a real talker it is blurred by head motion and
+blinks; nor is the mean shape a face at rest: it is a half-open mouth. The
 seam is feathered: the rendered mesh fades into the frame across the margin, opaque inside the landmarks'
 hull; where its light is not that frame's own (a whole face, a borrowed reference) it also takes on the
 frame's light, a smooth colour offset learnt from the mesh margin.
@@ -28,7 +30,7 @@ sentences (the session's light, the head's turn, the skin), which no sound carri
 a :class:`Reference`: its mean aligned shape and mean shape-free texture over its frames at rest (its
 leading and trailing silence), and the three PCAs are fitted to the *deviations* of every frame from its
 own sentence's reference: ``y`` is the speech motion. A face is drawn as reference + motion: over a
-sentence's recorded frames with that sentence's reference, elsewhere with the canvas frame's own
+sentence's recorded frames with that sentence's reference, elsewhere with the canvas frame's sentence's
 (``canvas_reference_``), so a clip differs from the recording only where the speech moves it.
 ``rest_params_`` is the ``y`` of no motion at all: the reference itself.
 
@@ -46,11 +48,19 @@ from typing import Iterable
 
 import numpy as np
 
-FORMAT = 4  # 2: the mesh has margin points outside the landmarks' hull; 3: a real canvas frame; 4: motion from references
+# 2: the mesh has margin points outside the landmarks' hull; 3: a real canvas frame; 4: motion from references;
+# 5: the canvas rests as the talker's references do (format 4's was the frame nearest the mean shape: a half-open mouth)
+FORMAT = 5
+CANVAS_SENTENCES = 8  # the canvas's sentence is one of this many whose references are nearest the median
+MIN_CANVAS_REST = 16  # frames at rest in the training split below which the canvas falls back, with a warning
 
 
 class AAMError(ValueError):
     """Bad AAM input or file; the message names the value or file and what was expected."""
+
+
+class AAMWarning(UserWarning):
+    """An AAM was built, but from less than it should have been (too few frames at rest for the canvas)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -301,9 +311,7 @@ class AAM:
             raise AAMError(f"{p} landmarks give {len(self.triangles_)} triangles; at most 254 are supported")
         keep = np.unique(np.linspace(0, n - 1, min(n, cfg.max_frames)).round().astype(int))
         kept_set = set(keep.tolist())
-        # the canvas: of the kept frames whose aligned shape is nearest the mean shape (a neutral mouth), the
-        # one nearest the mean frame (a usual head position, eyes open: a blink is far from the mean's eyes)
-        candidates = set(keep[np.argsort(np.linalg.norm(d_shape[keep], axis=1))[:16]].tolist())
+        candidates, at_rest = self._canvas_candidates(d_shape, ref_shape, sentences, rest)
         canvas_candidates = {}
         textures, rest_sum, frame_sum, h_w = None, None, None, None
         count, kept_done = 0, []
@@ -313,7 +321,7 @@ class AAM:
             if progress is not None:
                 progress(1)
             count += 1
-            if i not in kept_set and not rest[i]:
+            if i not in kept_set and not rest[i] and i not in candidates:
                 continue
             frame = self._check_frame(frame, h_w)
             if h_w is None:
@@ -324,11 +332,11 @@ class AAM:
                 if rest_sum is None:
                     rest_sum = np.zeros((n_sent, len(texture)), np.float32)
                 rest_sum[sentences[i]] += texture
+            if i in candidates:
+                canvas_candidates[i] = frame.copy()
             if i not in kept_set:
                 continue
             frame_sum = frame.astype(np.float64) if frame_sum is None else frame_sum + frame
-            if i in candidates:
-                canvas_candidates[i] = (frame.copy(), texture)
             if textures is None:  # (kept frames, n_pix * 3) float32, filled in place
                 textures = np.empty((len(keep), len(texture)), np.float32)
             textures[len(kept_done)] = texture
@@ -336,14 +344,18 @@ class AAM:
         if count != n:
             raise AAMError(f"got {count} frames for {n} landmark frames")
         self.mean_frame_ = np.round(frame_sum / len(keep)).astype(np.uint8)
-        canvas = min(canvas_candidates, key=lambda i: np.mean((canvas_candidates[i][0] - frame_sum / len(keep)) ** 2))
-        self.canvas_frame_, self.canvas_landmarks_ = canvas_candidates[canvas][0], landmarks[canvas].astype(np.float32)
-        # the face drawn where there is no recording: the canvas frame itself is its reference
-        self.canvas_reference_shape_ = d_shape[canvas].astype(np.float32)
-        self.canvas_reference_texture_ = canvas_candidates[canvas][1].astype(np.float32)
+        mean_frame = frame_sum / len(keep)
+        canvas = min(canvas_candidates, key=lambda i: np.mean((canvas_candidates[i] - mean_frame) ** 2))
+        self.canvas_frame_, self.canvas_landmarks_ = canvas_candidates[canvas], landmarks[canvas].astype(np.float32)
+        del canvas_candidates
+        # the face drawn where there is no recording rests as its sentence rests: that sentence's reference
+        rest_sum /= resting[:, None]
+        g = sentences[canvas] if at_rest else None
+        self.canvas_reference_shape_ = (ref_shape[g] if g is not None else d_shape[canvas]).astype(np.float32)
+        self.canvas_reference_texture_ = (rest_sum[g] if g is not None else self._sample(
+            self.canvas_frame_, self._augment(landmarks[canvas]))).astype(np.float32)
 
         # 3. appearance PCA of the shape-free textures' deviations from their sentences' references
-        rest_sum /= resting[:, None]
         textures -= rest_sum[sentences[keep]]
         del rest_sum
         self.motion_texture_mean_ = textures.mean(0)
@@ -360,6 +372,30 @@ class AAM:
             b, cfg.combined_variance, cfg.max_dims)
         self._prepare()
         return self
+
+    @staticmethod
+    def _canvas_candidates(d_shape, ref_shape, sentences, rest) -> tuple[set[int], bool]:
+        """The frames the canvas is chosen from, and whether they are frames at rest.
+
+        The canvas rests as the talker rests: its shape and texture are the reference of one training
+        sentence, the one (of the ``CANVAS_SENTENCES`` whose references are nearest the median reference
+        shape) with a frame at rest nearest the mean frame (a usual head position, eyes open: a blink is far
+        from the mean's eyes). The mean shape of a talking face is a half-open mouth, so it is no guide.
+        With fewer than ``MIN_CANVAS_REST`` frames at rest it warns and falls back to single frames nearest
+        the median reference, which is then the canvas frame's own shape and texture.
+        """
+        import warnings
+
+        median = np.median(ref_shape, axis=0)
+        if rest.sum() >= MIN_CANVAS_REST:
+            near = np.argsort(np.linalg.norm(ref_shape - median, axis=1))[:CANVAS_SENTENCES]
+            frames = np.flatnonzero(rest & np.isin(sentences, near))
+            # at most 64 frames kept in memory: evenly spaced over the candidates
+            return set(frames[np.unique(np.linspace(0, len(frames) - 1, min(len(frames), 64)).round().astype(int))].tolist()), True
+        warnings.warn(f"only {int(rest.sum())} training frames at rest (at least {MIN_CANVAS_REST} wanted): the canvas "
+                      "face is the frame nearest the sentences' median reference, which may not rest with its mouth "
+                      "closed; a longer silence before and after each sentence gives a better one", AAMWarning)
+        return set(np.argsort(np.linalg.norm(d_shape - median, axis=1))[:16].tolist()), False
 
     def _augment(self, landmarks: np.ndarray) -> np.ndarray:
         """(..., points, 2) landmarks -> (..., points + hull, 2): the mesh's vertices."""
@@ -830,8 +866,9 @@ class AAM:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "AAM":
-        """Read ``aam.npz``; the stored hash must match the stored content. Formats 1 (no mesh margin) and 2
-        (no canvas frame: it draws over the mean frame at the mean pose, as it did) load too."""
+        """Read ``aam.npz``; the stored hash must match the stored content. Formats 1 (no mesh margin), 2
+        (no canvas frame: it draws over the mean frame at the mean pose, as it did), 3 (whole faces) and 4
+        (the canvas nearest the mean shape) load too; ``features`` rebuilds them (:attr:`format_`)."""
         path = Path(path)
         if not path.is_file():
             raise AAMError(f"{path}: no such AAM file (run `python -m synthesis features` first)")
@@ -856,7 +893,7 @@ class AAM:
             state["motion_texture_mean_"] = np.zeros_like(state["mean_texture_"])
             state["canvas_reference_shape_"] = state["motion_shape_mean_"]
             state["canvas_reference_texture_"] = state["mean_texture_"] - state["motion_texture_mean_"]
-        elif meta.get("format") != FORMAT:
+        elif meta.get("format") not in (4, FORMAT):  # 4: the same model, its canvas a half-open mouth
             raise AAMError(f"{path}: AAM format {meta.get('format')} is not {FORMAT}; rebuild it with "
                            f"`python -m synthesis features CORPUS --force`")
         try:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from synthesis.features.aam import AAM, AAMConfig, Reference
+from synthesis.features.aam import AAM, AAMConfig, FORMAT as AAM_FORMAT, Reference
 from synthesis.features.mfcc import FrontEnd, mfcc
 from synthesis.corpus import Corpus, rest_frames
 from synthesis.media import atomic_path, frame_count, read_video_frames
@@ -142,8 +142,14 @@ def extract_features(root, *, workers: int | None = None, force: bool = False, p
         refuse_broken_corpus(root)
     corpus = Corpus(root)
     frontend = FrontEnd()
-    if corpus.aam_path.is_file() and not force:
-        aam = AAM.load(corpus.aam_path)
+    aam = AAM.load(corpus.aam_path) if corpus.aam_path.is_file() and not force else None
+    if aam is not None and aam.format_ == 4:
+        # an AAM whose canvas rests half open: derived data, rebuilt (and with it every feature and model)
+        print(f"{corpus.aam_path}: format {aam.format_}, its canvas face the frame nearest the mean shape (a half-open "
+              f"mouth); rebuilding it as format {AAM_FORMAT}, whose canvas rests with the talker's references, and "
+              "with it every utterance's features (models trained for the old one must be retrained)", file=sys.stderr)
+        aam = None
+    if aam is not None:
         print(f"{corpus.aam_path}: kept ({aam.summary()}); --force rebuilds it"
               + ("" if aam.models_motion else f" as a model of the speech motion from each sentence's reference "
                                               f"(this one, format {aam.format_}, models whole faces)"), file=sys.stderr)

@@ -23,6 +23,7 @@ from swdnn.windows import Recording, speech_frames
 
 from synthesis.corpus import Corpus, CorpusError, speech_span
 from synthesis.media import frame_count, mono
+from synthesis.models.rest import CHUNK_S, StreamingGate, corpus_rest, rest_outside_speech
 
 KIND = "swdnn"
 FILE_FORMAT = 1
@@ -72,6 +73,7 @@ class SWDNNModel:
         self.device = device
         self.fps = self.config.fps
         self.aam_hash = ""
+        self.rest_ = None  # (visual_dims,) the AAM's parameters of no motion; None in files from before the gate
 
     def fit(self, corpus: Corpus, *, checkpoint: str | os.PathLike | None = None, progress=None) -> "SWDNNModel":
         """Train on the corpus's training split, keeping the epoch with the lowest validation MSE."""
@@ -91,6 +93,7 @@ class SWDNNModel:
             raise CorpusError(f"{corpus.root}: the validation split is empty (the best epoch is chosen on it)")
         self.config = replace(self.config, visual_dims=train[0].visual.shape[1], fps=corpus.fps)
         self.fps = corpus.fps
+        self.rest_ = corpus_rest(corpus)
         result = fit(self.config, train, val, self.train_config, device=self.device or default_device(),
                      checkpoint=checkpoint, progress=progress)
         self.net_, self.normaliser_ = result.net.cpu().eval(), result.normaliser
@@ -121,7 +124,14 @@ class SWDNNModel:
         rate : int, Hz
         """
         mf, n_frames = self.features(audio, rate)
-        return predict(self.net_, self.normaliser_, mf, n_frames)
+        return rest_outside_speech(predict(self.net_, self.normaliser_, mf, n_frames), mono(np.asarray(audio)), rate,
+                                   fps=self.fps, rest=self.rest_, reach_s=self.gate_reach_s)
+
+    @property
+    def gate_reach_s(self) -> float:
+        """How far ahead the rest gate looks (:mod:`synthesis.models.rest`): within the look-ahead, so the
+        gate never holds a live frame back."""
+        return self.lookahead_ms / 1000 - CHUNK_S
 
     def stream(self, rate: int, *, z_scored: bool = False) -> "AudioStream":
         """A streaming predictor for audio at ``rate`` Hz fed in chunks."""
@@ -146,6 +156,7 @@ class SWDNNModel:
             "fps": self.fps, "aam_hash": self.aam_hash, "history": list(self.history_),
             "best_epoch": self.best_epoch_, "best_val_mse": self.best_val_mse_,
             "lookahead_ms": self.lookahead_ms,  # derived from config and frontend, for readers of the file
+            "rest": None if self.rest_ is None else [float(v) for v in self.rest_],
         }
 
     def save(self, path: str | os.PathLike) -> None:
@@ -168,6 +179,8 @@ class SWDNNModel:
         model.fps, model.aam_hash = int(state["fps"]), str(state["aam_hash"])
         model.history_, model.best_epoch_ = list(state["history"]), int(state["best_epoch"])
         model.best_val_mse_ = float(state["best_val_mse"])
+        if state.get("rest") is not None:
+            model.rest_ = np.asarray(state["rest"], np.float32)
         return model
 
 
@@ -250,25 +263,40 @@ class AudioStream:
         self.model, self.rate = model, int(rate)
         self.mfcc = StreamingMFCC(rate, model.frontend)
         self.predictor = StreamingPredictor(model.net_, model.normaliser_, z_scored=z_scored)
+        # raw frames rest outside speech as predict's do; z-scored ones (for benches) are the network's own
+        self.gate = None if z_scored or model.rest_ is None else StreamingGate(
+            rate, fps=model.fps, rest=model.rest_, reach_s=model.gate_reach_s)
+
+    def _gated(self, frames: np.ndarray) -> np.ndarray:
+        return frames if self.gate is None else self.gate.take(frames)
+
+    def _heard(self, samples: np.ndarray) -> np.ndarray:
+        if self.gate is not None:
+            self.gate.push(mono(np.asarray(samples)))
+        return self.mfcc.push(samples)[:, :self.model.config.n_mfcc]
 
     def push(self, samples: np.ndarray) -> np.ndarray:
         """Next chunk of audio, (n,) or (n, 2); returns the visual frames now final, (m, dims)."""
-        return self.predictor.push(self.mfcc.push(samples)[:, :self.model.config.n_mfcc])
+        return self._gated(self.predictor.push(self._heard(samples)))
 
     def feed(self, samples: np.ndarray) -> np.ndarray:
         """:meth:`push` without the network: the z-scored inputs of the windows now complete,
         (m, audio_window * n_mfcc), whose predicted windows go to :meth:`take` (for batching streams)."""
-        return self.predictor.feed(self.mfcc.push(samples)[:, :self.model.config.n_mfcc])
+        return self.predictor.feed(self._heard(samples))
 
     def take(self, windows: np.ndarray) -> np.ndarray:
         """The predicted windows of the last :meth:`feed`, (m, visual_window, dims); the frames now final."""
-        return self.predictor.take(windows)
+        return self._gated(self.predictor.take(windows))
 
     def finish(self) -> np.ndarray:
         """End of the audio: the remaining visual frames."""
         n_frames = frame_count(self.mfcc.received / self.rate, self.model.fps)
         last = self.predictor.push(self.mfcc.finish()[:, :self.model.config.n_mfcc])
-        return np.concatenate([last, self.predictor.finish(n_frames)])
+        if self.gate is None:
+            return np.concatenate([last, self.predictor.finish(n_frames)])
+        held = self.gate.take(last)
+        self.gate.finish()
+        return np.concatenate([held, self.gate.take(self.predictor.finish(n_frames))])
 
     def lookahead_ms(self) -> float:
         """Audio past a frame's time needed before it is emitted, ms: the windows plus half an MFCC

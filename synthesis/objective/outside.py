@@ -126,7 +126,11 @@ def read_table(path: Path) -> dict:
         lm = None
         if xs:
             lm = np.stack([table[xs].to_numpy(np.float64), table[[c[:-2] + "_y" for c in xs]].to_numpy(np.float64)], -1)
-        return {"params": table[pcols].to_numpy(np.float64) if pcols else None, "landmarks": lm, "aam_hash": ""}
+        hashes = table["aam_hash"].astype(str).unique() if "aam_hash" in table.columns else []
+        if len(hashes) > 1:
+            raise ValueError(f"its rows name {len(hashes)} AAMs in aam_hash")
+        return {"params": table[pcols].to_numpy(np.float64) if pcols else None, "landmarks": lm,
+                "aam_hash": str(hashes[0]) if len(hashes) else ""}
     except OutsideError:
         raise
     except Exception as exc:
@@ -190,6 +194,13 @@ def read_landmarks(path: Path, *, aam, tracked: np.ndarray, size: tuple[int, int
         if table["landmarks"] is None:
             raise OutsideError(f"{path}: has no landmarks (write it with `predict --format` and --corpus)")
         lm = table["landmarks"]
+        # its points are the canvas face's of the AAM it was made with: re-based from another canvas they
+        # would carry that canvas's mouth into every frame
+        if table["aam_hash"] != aam.hash:
+            made = f"made for another AAM (aam_hash {table['aam_hash'][:12]})" if table["aam_hash"] else "names no AAM"
+            raise OutsideError(f"{path}: {made}, the corpus's is {aam.hash[:12]}: its landmarks are drawn on that "
+                               "AAM's canvas face; write them again with `synthesis predict MODEL AUDIO --format "
+                               f"{path.suffix[1:]} --corpus CORPUS`, or give the points in the recording's pixels as .npy")
         if lm.shape[1:] != (points, 2):
             raise OutsideError(f"{path}: {lm.shape[1]} landmarks a frame, expected {points}")
         _frames(path, len(lm), n, "landmarks")

@@ -15,6 +15,7 @@ from synthesis.models.hmmi.features import audio_vectors, feature_rate_to_video,
 from synthesis.models.hmmi.gaussians import GaussianBank, logsumexp
 from synthesis.models.hmmi.inversion import Inversion
 from synthesis.models.hmmi.training import Training, Unit
+from synthesis.models.rest import rest_outside_speech
 
 
 class HMMIModel(Training, Decoding, Inversion):
@@ -33,6 +34,7 @@ class HMMIModel(Training, Decoding, Inversion):
         self.frontend = frontend  # audio_features.FrontEnd; taken from the corpus at fit when None
         self.fps = 30
         self.aam_hash = ""
+        self.rest_ = None  # (dims,) the AAM's parameters of no motion; None in files from before the gate
         self.last_inversion_: dict | None = None
 
     # ---------------------------------------------------------------------------------------- shapes
@@ -125,7 +127,8 @@ class HMMIModel(Training, Decoding, Inversion):
 
         samples = mono(np.asarray(audio))
         mf = mfcc(samples, rate, frontend=self.frontend)
-        return self.predict_features(mf, frame_count(len(samples) / rate, self.fps), phones)
+        v = self.predict_features(mf, frame_count(len(samples) / rate, self.fps), phones)
+        return rest_outside_speech(v, samples, rate, fps=self.fps, rest=self.rest_)
 
     # ------------------------------------------------------------------------------------------ files
     def state_dict(self) -> dict:
@@ -141,6 +144,7 @@ class HMMIModel(Training, Decoding, Inversion):
             "log_self": t(self._log_self), "log_next": t(self._log_next), "log_weights": t(self._log_w),
             "means": t(self._means), "covars": t(self._covars), "log_bigram": t(self.log_bigram_),
             "training_log": list(self.training_log_),
+            "rest": None if self.rest_ is None else [float(v) for v in self.rest_],
         }
 
     def save(self, path: str | os.PathLike) -> None:
@@ -164,6 +168,8 @@ class HMMIModel(Training, Decoding, Inversion):
         model.fps, model.aam_hash = int(state["fps"]), str(state["aam_hash"])
         model.units_, model.phone_unit_ = list(state["units"]), dict(state["phone_unit"])
         model.training_log_ = list(state["training_log"])
+        if state.get("rest") is not None:
+            model.rest_ = np.asarray(state["rest"], np.float32)
         a = lambda k: state[k].numpy()  # noqa: E731
         model.mean_, model.std_, model.log_bigram_ = a("mean"), a("std"), a("log_bigram")
         U, S, M = a("log_weights").shape
