@@ -38,6 +38,7 @@ class TrainConfig:
     patience: int | None = None  # stop after this many epochs without a better validation MSE
     seed: int = 0
     weight_decay: float = 0.0  # L2 penalty on every weight (SGD's); not in the paper, which regularises by dropout
+    rest_frames: bool = False  # train on every frame, silences too; the paper trains on the speech frames
 
     def __post_init__(self):
         if self.epochs < 1:
@@ -146,7 +147,7 @@ def fit(
                    fps=model_config.fps, mfcc_rate=model_config.mfcc_rate, audio_shift=model_config.audio_shift,
                    visual_shift=model_config.visual_shift)
     norm = normaliser_for(train)
-    train_data = _z(windowed(train, speech_only=True, **windows), norm)
+    train_data = _z(windowed(train, speech_only=not train_config.rest_frames, **windows), norm)
     val_data = _z(windowed(val, speech_only=False, **windows), norm)
     if len(train_data) < 2:
         raise TrainError(f"only {len(train_data)} training sample(s): the recordings hold too little speech")

@@ -139,6 +139,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dropout", type=float, default=0.5, help="dropout on the hidden layers")
     p.add_argument("--weight-decay", type=float, default=0.0, metavar="L2",
                    help="L2 penalty on the weights (SGD's weight decay; not in the paper, 0 by default)")
+    p.add_argument("--rest-frames", action="store_true",
+                   help="train on every frame, the silences too, not only the speech frames (the paper's), so that "
+                        "the network itself rests outside speech; validation stays over the speech frames")
     p.add_argument("--lr", type=float, default=1e-4, help="learning rate (SGD)")
     p.add_argument("--momentum", type=float, default=0.9, help="Nesterov momentum (not given in the paper)")
     p.add_argument("--batch-size", type=int, default=128, help="mini-batch size (not given in the paper)")

@@ -113,6 +113,8 @@ def test_the_worked_example_runs_through_evaluate_without_a_model(corpus, tmp_pa
     ("frames", r"\.npy: 3 frames of parameters, but the recording has \d+"),
     ("aam", r"\.json: made for another AAM \(aam_hash 000000000000"),
     ("undecodable", r"\.mp4: does not decode"),
+    ("canvas", r"\.json: made for another AAM \(aam_hash 000000000000\).*drawn on that AAM's canvas face"),
+    ("unnamed", r"\.csv: names no AAM, the corpus's is .*--format csv --corpus CORPUS"),
     ("outside", r"\.npy: landmark 0 of frame 0 at \(-50\.0, .*\) px is outside the \d+x\d+ frame"),
 ])
 def test_bad_input_is_refused_naming_the_file_and_costs_only_itself(corpus, aam, tmp_path, case, message):
@@ -127,6 +129,12 @@ def test_bad_input_is_refused_naming_the_file_and_costs_only_itself(corpus, aam,
         "frames": ("params", {f"{u}.npy": gt[:3]}),
         "aam": ("params", {f"{u}.json": json.dumps(json.loads(encode("json", gt, fps=25.0)) | {"aam_hash": "0" * 64})}),
         "undecodable": ("videos", {f"{u}.mp4": b"not a video at all"}),
+        # landmarks on another AAM's canvas face, and a CSV that does not say whose canvas (written before the
+        # canvas rested): re-based in silence they would carry that canvas's mouth into every frame
+        "canvas": ("landmarks", {f"{u}.json": json.dumps(json.loads(encode(
+            "json", gt, fps=25.0, aam=aam, landmark_names=corpus.meta["landmark_names"])) | {"aam_hash": "0" * 64})}),
+        "unnamed": ("landmarks", {f"{u}.csv": "\n".join(",".join(line.split(",")[:-1]) for line in encode(
+            "csv", gt, fps=25.0, aam=aam, landmark_names=corpus.meta["landmark_names"]).decode().splitlines())}),
         "outside": ("landmarks", {f"{u}.npy": np.concatenate([[corpus.landmarks(u)[0] * 0 - 50],
                                                                corpus.landmarks(u)[1: len(gt)]])}),
     }[case]

@@ -352,7 +352,7 @@ def cmd_train(args) -> int:
                          audio_shift=shift, visual_shift=visual_shift)
     train_config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                                momentum=args.momentum, patience=args.patience, seed=args.seed,
-                               weight_decay=args.weight_decay)
+                               weight_decay=args.weight_decay, rest_frames=args.rest_frames)
     if not 1 <= args.mfcc <= 40:
         raise SWDNNError(f"--mfcc {args.mfcc} must be between 1 and 40")
     out = Path(args.out)
@@ -367,7 +367,8 @@ def cmd_train(args) -> int:
           f"look-ahead {look:.1f} ms), visual "
           f"window {config.visual_window} frames ({1000 * config.visual_window / corpus.fps:.0f} ms), "
           f"{config.n_mfcc} MFCCs, {config.layers} x {config.hidden} hidden, dropout {config.dropout}"
-          + (f", weight decay {train_config.weight_decay:g}" if train_config.weight_decay else "") + "; "
+          + (f", weight decay {train_config.weight_decay:g}" if train_config.weight_decay else "")
+          + (", trained on every frame" if train_config.rest_frames else "") + "; "
           f"device {device}" + (f"; resuming from {checkpoint}" if checkpoint.exists() else ""))
     bar = EpochBar()
     t0 = time.time()
