@@ -218,6 +218,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", action="append", metavar="NAME=MODEL",
                    help="a reference scored the same way (the frame-wise DNN, the HMMI; repeat)")
     p.add_argument("--out", default=None, metavar="DIR", help="results folder (default: CORPUS/experiments/lookahead)")
+    p = _cmd(esub, "voices", "synthesis.objective.voices:cmd_voices",
+             "does the face follow whoever speaks: each model driven by each voice corpus's sound, its lip opening "
+             "against that talker's own (voices.csv, voices.png)")
+    p.add_argument("corpus", metavar="CORPUS", help="the corpus whose face the models were trained on")
+    p.add_argument("--model", action="append", metavar="NAME=MODEL", help="a model of CORPUS's face (repeat)")
+    p.add_argument("--voice", action="append", metavar="VOICE_CORPUS",
+                   help="a corpus whose sound drives the models and whose lips they are held to (repeat; CORPUS's "
+                        "own voice, its test split, is always included)")
+    p.add_argument("--out", default=None, metavar="DIR", help="results folder (default: CORPUS/experiments/voices)")
     p = _cmd(esub, "faces", "synthesis.objective.faces:cmd_faces",
              "outside the mouth: cheek colour against GT, its flicker and lip sharpness of every condition's clips")
     p.add_argument("corpus", metavar="CORPUS")
