@@ -8,7 +8,7 @@ WORK ?= work
 FULL ?=
 PYTEST_ARGS ?=
 
-.PHONY: install system-deps demo test test-quick serve clean
+.PHONY: install system-deps demo test test-quick serve messages clean
 
 install: $(STAMP)
 
@@ -40,6 +40,14 @@ test-quick: install
 
 serve: install
 	$(PY) manage.py serve
+
+# The participant pages' catalogues (evaluation/locale, docs/study.md): `make messages` updates every language's
+# .po from the templates and code and compiles the .mo files (committed); `make messages LOCALE=fr` adds French.
+MESSAGE_SOURCES := --ignore 'synthesis/*' --ignore 'swdnn/*' --ignore 'tests/*' --ignore 'docs/*' --ignore 'work/*' \
+	--ignore '$(VENV)/*' --ignore 'templates/dashboard/*' --ignore 'evaluation/study/dashboard.py'
+messages: install
+	$(PY) manage.py makemessages --no-obsolete $(if $(LOCALE),-l $(LOCALE),-a) $(MESSAGE_SOURCES)
+	cd evaluation && $(abspath $(PY)) ../manage.py compilemessages
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -169,9 +169,10 @@ SESSION_COOKIE_SECURE = CSRF_COOKIE_SECURE = env_bool("SECURE_COOKIES", False)
 
 LOGIN_URL = "/admin/login/"
 
-LANGUAGE_CODE = "en-gb"
+LANGUAGE_CODE = "en-gb"  # the dashboard's; each study's participant pages speak the study's language
 TIME_ZONE = "UTC"
 USE_I18N = True
+LOCALE_PATHS = [BASE_DIR / "evaluation" / "locale"]  # the participant pages' catalogues (docs/study.md)
 USE_TZ = True
 
 STATIC_URL = "/static/"

@@ -18,6 +18,7 @@ from django.views.decorators.http import require_GET, require_http_methods, requ
 from . import selectors, services
 from .bundles import BundleError
 from .export import PARADIGM_FILES, results_files
+from .language import language_choices
 from .paradigms import REAL_OR_SYNTHESISED
 from .models import AuditEntry, Participant, Study
 
@@ -39,7 +40,7 @@ class StudySettingsForm(forms.ModelForm):
         model = Study
         fields = ["title", "design", "familiarisation_trials", "completion_redirect_url", "catch_failures",
                   "exclude_straight_lining", "rushing_rt_ms", "rushing_share", "sound_check",
-                  "screen_out_redirect_url", "screen_out_code", "question_text", "consent_text", "instructions_text",
+                  "screen_out_redirect_url", "screen_out_code", "language", "question_text", "consent_text", "instructions_text",
                   "allow_no_preference", "mushra_post_screening", "mushra_reference_threshold",
                   "mushra_reference_share"]
         widgets = {"consent_text": forms.Textarea(attrs={"rows": 5}),
@@ -52,11 +53,17 @@ class StudySettingsForm(forms.ModelForm):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
+        self.fields["language"].widget = forms.Select(choices=language_choices())
+        self.fields["language"].required = False  # a form sent without it keeps the study's
         for name, paradigms in self.ONLY.items():
             if self.instance.paradigm not in paradigms:
                 del self.fields[name]
         for name in ("question_text", "consent_text", "instructions_text"):
             self.fields[name].widget.attrs["placeholder"] = getattr(self.instance, name.removesuffix("_text"))()
+
+
+    def clean_language(self) -> str:
+        return self.cleaned_data["language"] or self.instance.language
 
 
 class PlanningForm(forms.Form):
@@ -102,9 +109,13 @@ def study_detail(request: HttpRequest, slug: str) -> HttpResponse:
         if action == "settings":
             settings_form = StudySettingsForm(request.POST, instance=Study.objects.get(pk=study.pk))
             if settings_form.is_valid():
-                services.study_update(study, **settings_form.cleaned_data)
-                messages.success(request, "Settings saved.")
-                return redirect("dashboard:study", slug=slug)
+                try:
+                    services.study_update(study, **settings_form.cleaned_data)
+                except services.InvalidInput as exc:  # a rule across fields, e.g. a language fixed by answers
+                    settings_form.add_error(None, str(exc))
+                else:
+                    messages.success(request, "Settings saved.")
+                    return redirect("dashboard:study", slug=slug)
         elif action == "upload":
             upload_form = UploadForm(request.POST, request.FILES)
             if upload_form.is_valid():

@@ -12,7 +12,9 @@ from pathlib import Path
 from django.conf import settings
 from django.core.validators import MaxValueValidator, MinValueValidator, RegexValidator
 from django.db import models
+from django.utils.translation import gettext
 
+from .language import SOURCE_LANGUAGE, validate_language
 from .paradigms import (DEFAULT_CONSENT, DEFAULT_INSTRUCTIONS, DEFAULT_QUESTION, PARADIGMS, REAL_OR_SYNTHESISED,
                         TASK)
 
@@ -41,6 +43,10 @@ class Study(models.Model):
         "The question each trial asks. Blank: the paradigm's default."))
     consent_text = models.TextField(blank=True, help_text="Blank: the paradigm's default.")
     instructions_text = models.TextField(blank=True, help_text="Blank: the paradigm's default.")
+    language = models.CharField(
+        max_length=16, default=SOURCE_LANGUAGE, validators=[validate_language], help_text=(
+            "The language of the participant pages, whatever the browser asks (one study, one wording); "
+            "the texts above are shown as written. Fixed once participants have answered."))
     allow_no_preference = models.BooleanField(
         "A/B: allow \"No preference\"", default=False,
         help_text="A/B studies only: offer a third answer, \"No preference\" (forced choice when off).")
@@ -88,14 +94,16 @@ class Study(models.Model):
     def __str__(self) -> str:
         return self.slug
 
+    # the experimenter's own texts as written; the paradigm's defaults in the language active (the study's,
+    # on its pages)
     def question(self) -> str:
-        return self.question_text or DEFAULT_QUESTION[self.paradigm]
+        return self.question_text or gettext(DEFAULT_QUESTION[self.paradigm])
 
     def consent(self) -> str:
-        return self.consent_text or DEFAULT_CONSENT.format(task=TASK[self.paradigm])
+        return self.consent_text or gettext(DEFAULT_CONSENT).format(task=gettext(TASK[self.paradigm]))
 
     def instructions(self) -> str:
-        return self.instructions_text or DEFAULT_INSTRUCTIONS[self.paradigm]
+        return self.instructions_text or gettext(DEFAULT_INSTRUCTIONS[self.paradigm])
 
     def conditions(self) -> list[str]:
         first = self.sentence_sets.order_by("id").first()

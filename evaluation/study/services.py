@@ -23,11 +23,14 @@ from itertools import combinations
 from pathlib import Path
 
 from django.conf import settings
+from django.core.exceptions import ValidationError
 from django.db import transaction
 from django.db.models import Count, Exists, F
 from django.utils import timezone
+from django.utils.translation import gettext
 
 from .bundles import CATCH_CONDITION, VERSUS_CONDITION, Bundle, BundleError, read_bundle
+from .language import validate_language
 from .models import RESPONSES, AuditEntry, Clip, Participant, Sentence, SentenceSet, Study, Trial
 from .paradigms import AB, ACR, ACR_HR, MUSHRA, NO_PREFERENCE, REAL_OR_SYNTHESISED
 
@@ -60,7 +63,28 @@ def study_create(*, slug: str, title: str = "", is_open: bool = False) -> Study:
     return study
 
 
+def study_check_language(study: Study | None, language: str) -> None:
+    """Refuse a language without a catalogue, and a change of language once participants have answered (one
+    study's answers come from one wording)."""
+    try:
+        validate_language(language)
+    except ValidationError as exc:
+        raise InvalidInput(f"language: {exc.messages[0]}") from None
+    if study is None or not study.pk:
+        return
+    stored = Study.objects.filter(pk=study.pk).values_list("language", flat=True).first()
+    if stored is not None and language != stored:
+        answers = Trial.objects.filter(participant__study=study.pk).exclude(response="").count()
+        if answers:
+            raise InvalidInput(f"language: the study's language cannot change from {stored!r} to {language!r}: "
+                               f"participants have given {answers} answers in it")
+
+
 def study_update(study: Study, **fields) -> Study:
+    """Change the study's settings, checked as the model's fields are (the language by
+    :func:`study_check_language`)."""
+    if "language" in fields:
+        study_check_language(study, fields["language"])
     for name, value in fields.items():
         setattr(study, name, value)
     try:
@@ -331,7 +355,8 @@ def participant_start(*, study: Study, prolific_pid: str = "", recruitment_study
     for label, value in (("PROLIFIC_PID", prolific_pid), ("STUDY_ID", recruitment_study_id),
                          ("SESSION_ID", recruitment_session_id)):
         if value and not RECRUITMENT_ID.match(value):
-            raise InvalidInput(f"{label} must be 1-64 letters, digits, '_' or '-', got {value[:80]!r}")
+            raise InvalidInput(gettext("%(label)s must be 1-64 letters, digits, '_' or '-', got %(value)r")
+                               % {"label": label, "value": value[:80]})
     with transaction.atomic():
         # The lock orders concurrent starts, so Latin-square rows are handed out evenly.
         study = Study.objects.select_for_update().get(pk=study.pk)
@@ -386,7 +411,7 @@ def participant_sound_check(*, participant: Participant, heard: str) -> SoundChe
     """
     heard = heard.strip()
     if not heard.isdigit() or len(heard) > 2:
-        raise InvalidInput(f"type the number of tones as digits, got {heard[:20]!r}")
+        raise InvalidInput(gettext("type the number of tones as digits, got %(heard)r") % {"heard": heard[:20]})
     with transaction.atomic():
         p = Participant.objects.select_for_update().get(pk=participant.pk)
         if not Study.objects.only("is_open").get(pk=p.study_id).is_open:
@@ -431,7 +456,8 @@ def trial_answer(*, participant: Participant, index: int, response: str, reactio
     answer completes the participant in one more guarded update, in one transaction with it.
     """
     if reaction_time_ms is not None and not 0 <= reaction_time_ms <= MAX_REACTION_TIME_MS:
-        raise InvalidInput(f"reaction time must be 0 to {MAX_REACTION_TIME_MS} ms, got {reaction_time_ms}")
+        raise InvalidInput(gettext("reaction time must be 0 to %(most)d ms, got %(rt)d")
+                           % {"most": MAX_REACTION_TIME_MS, "rt": reaction_time_ms})
     waiting = Trial.objects.filter(participant=participant.pk, response="")
     trial = (participant.trials.filter(index=index)
              .annotate(study_open=F("participant__study__is_open"), paradigm=F("participant__study__paradigm"),
@@ -442,14 +468,14 @@ def trial_answer(*, participant: Participant, index: int, response: str, reactio
     if trial is None:
         if not Study.objects.filter(pk=participant.study_id, is_open=True).exists():
             raise StudyClosed("this study is closed and takes no more responses")
-        raise InvalidInput(f"trial {index + 1} does not exist for this participant")
+        raise InvalidInput(gettext("trial %(number)d does not exist for this participant") % {"number": index + 1})
     if not trial.study_open:
         raise StudyClosed("this study is closed and takes no more responses")
     if trial.paradigm == MUSHRA:
         raise InvalidInput("a MUSHRA page is answered as a whole (page_answer), not one trial at a time")
     check_response(trial.paradigm, response, no_preference=trial.no_preference)
     if trial.earlier_waiting and not trial.response:
-        raise InvalidInput(f"trial {index + 1} is not the current trial")
+        raise InvalidInput(gettext("trial %(number)d is not the current trial") % {"number": index + 1})
     completed = not trial.later_waiting and not trial.earlier_waiting
     recorded = False
     # the last answer and the completion together or not at all
@@ -482,12 +508,14 @@ def check_response(paradigm: str, response: str, *, no_preference: bool = False)
         allowed = ["A", "B"] + ([NO_PREFERENCE] if no_preference else [])
     elif paradigm == MUSHRA:
         if not (response.isdigit() and len(response) <= 3 and 0 <= int(response) <= 100):
-            raise InvalidInput(f"a MUSHRA rating must be a whole number from 0 to 100, got {response[:40]!r}")
+            raise InvalidInput(gettext("a MUSHRA rating must be a whole number from 0 to 100, got %(response)r")
+                               % {"response": response[:40]})
         return
     else:
         allowed = list(RESPONSES)
     if response not in allowed:
-        raise InvalidInput(f"response must be one of {allowed}, got {response[:40]!r}")
+        raise InvalidInput(gettext("response must be one of %(allowed)s, got %(response)r")
+                           % {"allowed": allowed, "response": response[:40]})
 
 
 def page_answer(*, participant: Participant, page: int, ratings: dict[int, str], reaction_time_ms: int | None,
@@ -499,7 +527,8 @@ def page_answer(*, participant: Participant, page: int, ratings: dict[int, str],
     already keeps its first ratings. Returns the page's first trial.
     """
     if reaction_time_ms is not None and not 0 <= reaction_time_ms <= MAX_REACTION_TIME_MS:
-        raise InvalidInput(f"reaction time must be 0 to {MAX_REACTION_TIME_MS} ms, got {reaction_time_ms}")
+        raise InvalidInput(gettext("reaction time must be 0 to %(most)d ms, got %(rt)d")
+                           % {"most": MAX_REACTION_TIME_MS, "rt": reaction_time_ms})
     for rating in ratings.values():
         check_response(MUSHRA, rating)
     with transaction.atomic():
@@ -508,17 +537,18 @@ def page_answer(*, participant: Participant, page: int, ratings: dict[int, str],
             raise StudyClosed("this study is closed and takes no more responses")
         trials = list(p.trials.filter(page=page).order_by("index"))
         if not trials:
-            raise InvalidInput(f"page {page + 1} does not exist for this participant")
+            raise InvalidInput(gettext("page %(number)d does not exist for this participant") % {"number": page + 1})
         if trials[0].response:
             return Answer(trials[0], False, p.completed_at is not None)
         if p.trials.filter(page__lt=page, response="").exists():
-            raise InvalidInput(f"page {page + 1} is not the current page")
+            raise InvalidInput(gettext("page %(number)d is not the current page") % {"number": page + 1})
         indices = {t.index for t in trials}
         if set(ratings) != indices:
             missing = sorted(i + 1 for i in indices - set(ratings))
-            raise InvalidInput(f"every clip on the page needs a rating: missing for trials {missing}"
-                               if missing else f"ratings for trials not on page {page + 1}: "
-                               f"{sorted(i + 1 for i in set(ratings) - indices)}")
+            raise InvalidInput(
+                gettext("every clip on the page needs a rating: missing for trials %(missing)s") % {"missing": missing}
+                if missing else gettext("ratings for trials not on page %(number)d: %(extra)s")
+                % {"number": page + 1, "extra": sorted(i + 1 for i in set(ratings) - indices)})
         now = timezone.now()
         for t in trials:
             t.response, t.answered_at, t.reaction_time_ms, t.played_to_end = (

@@ -1,7 +1,9 @@
 // The sound check: the browser makes the tones (Web Audio), so no file can be read to find their number;
-// the answer field opens only once the last tone has really played through the audio graph.
+// the answer field opens only once the last tone has really played through the audio graph. What it says
+// comes in the page's language from the status line's data-* attributes.
 (function () {
   "use strict";
+  var S = document.getElementById("sound-status").dataset;  // the page's words (views.script_strings)
   var box = document.getElementById("sound-check");
   var play = document.getElementById("sound-play");
   var heard = document.getElementById("id_heard");
@@ -15,12 +17,12 @@
   play.addEventListener("click", function () {
     var Context = window.AudioContext || window.webkitAudioContext;
     if (!Context) {
-      status.textContent = "This browser cannot play sounds; please use another browser.";
+      status.textContent = S.noAudio;
       return;
     }
     var ctx = new Context();
     play.disabled = true;
-    status.textContent = "Listen…";
+    status.textContent = S.listen;
     var t = ctx.currentTime + 0.3, last = null;
     for (var i = 0; i < tones; i++) {
       var osc = ctx.createOscillator(), gain = ctx.createGain();
@@ -42,8 +44,8 @@
       heard.disabled = false;
       submit.disabled = false;
       play.disabled = false;
-      play.textContent = "Play again";
-      status.textContent = "How many tones did you hear?";
+      play.textContent = S.playAgain;
+      status.textContent = S.howMany;
       heard.focus();
     });
   });

@@ -1,9 +1,12 @@
 // One trial page, in any paradigm: each video starts from its own Play button (a user gesture, so sound
 // plays everywhere), with no seeking. Answer buttons wait until every video has played to its end; on a
 // MUSHRA page each slider waits for its own video, videos may be replayed, and Next waits until every
-// slider has been moved. The reaction time runs from the last first end to the answer.
+// slider has been moved. The reaction time runs from the last first end to the answer. What the page
+// says comes in its language from the status line's data-* attributes; each video's state (playing,
+// paused, ended, answers enabled) goes to the aria-live status line, and the focus follows the task.
 (function () {
   "use strict";
+  var S = document.getElementById("status").dataset;  // the page's words (views.script_strings)
   var form = document.getElementById("answer");
   var status = document.getElementById("status");
   var replay = form.dataset.replay === "1";
@@ -17,44 +20,55 @@
   var readyAt = null;
   var sent = false;
 
+  function say(text, values) {
+    return text.replace(/%\((\w+)\)s/g, function (_, name) { return values[name]; });
+  }
+  function playButton(video) { return document.querySelector("button.play[data-for='" + video.id + "']"); }
   function allEnded() { return required.every(function (v) { return ended[v.id]; }); }
   function allMoved() { return sliders.every(function (s) { return moved[s.name]; }); }
 
-  function update() {
+  function tell(text) { if (status.textContent !== text) status.textContent = text; }  // said once, not per key
+
+  // ``done``: what was just said of a video (its end), to which what happens now is added
+  function update(done) {
     if (allEnded() && readyAt === null) {
       readyAt = performance.now();
       document.getElementById("played").value = "1";
     }
     if (sliders.length) {
       next.disabled = !(allEnded() && allMoved());
-      if (allEnded()) status.textContent = allMoved() ? "Press Next when you are happy with your ratings."
-        : "Move every slider to rate its video.";
+      var now = allEnded() ? (allMoved() ? S.pressNext : S.moveSliders) : "";
+      tell(done ? (done + " " + now).trim() : now || status.textContent);
       return;
     }
     if (allEnded()) {
       answers.forEach(function (b) { b.disabled = false; });
-      status.textContent = status.dataset.question;
+      tell(done + " " + S.answersEnabled + " " + status.dataset.question);
       answers[0].focus();
-    } else if (Object.keys(ended).length) {
-      status.textContent = "Now play the other video to its end.";
+    } else if (done) {
+      tell(done + " " + S.playOther);
+      playButton(required.filter(function (v) { return !ended[v.id]; })[0]).focus();
     }
   }
 
   videos.forEach(function (video) {
-    var play = document.querySelector("button.play[data-for='" + video.id + "']");
+    var play = playButton(video);
+    var name = { video: video.getAttribute("aria-label") };
     var lastTime = 0;
     play.addEventListener("click", function () {
       videos.forEach(function (other) { if (other !== video && !other.paused) other.pause(); });
       play.disabled = true;
       play.classList.add("hidden");
-      status.textContent = "Playing…";
+      video.focus();  // the button is gone while the video plays: the focus stays where it was, on the video
+      tell(say(S.playing, name));
       if (video.ended) { video.currentTime = 0; lastTime = 0; }
       var started = video.play();
       if (started && started.catch) {
         started.catch(function (err) {
           play.disabled = false;
           play.classList.remove("hidden");
-          status.textContent = "The video could not start (" + err.name + "). Press Play again.";
+          play.focus();
+          tell(say(S.couldNotStart, { error: err.name }));
         });
       }
     });
@@ -64,23 +78,31 @@
       if (video.currentTime !== 0 && Math.abs(video.currentTime - lastTime) > 0.05) video.currentTime = lastTime;
     });
     video.addEventListener("pause", function () {
-      if (!video.ended) { play.disabled = false; play.classList.remove("hidden"); play.textContent = "▶ Resume"; }
+      if (video.ended) return;
+      play.disabled = false;
+      play.classList.remove("hidden");
+      play.textContent = S.resume;
+      // paused by another video's Play: that one's "playing" is what the status line says
+      if (!videos.some(function (other) { return other !== video && !other.paused; })) tell(say(S.paused, name));
     });
     video.addEventListener("ended", function () {
+      var first = !ended[video.id];
       ended[video.id] = true;
-      sliders.forEach(function (s) { if (s.dataset.for === video.id) s.disabled = false; });
-      if (replay) { play.disabled = false; play.classList.remove("hidden"); play.textContent = "↻ Replay"; }
-      update();
+      if (replay) { play.disabled = false; play.classList.remove("hidden"); play.textContent = S.replay; }
+      var slider = sliders.filter(function (s) { return s.dataset.for === video.id; })[0];
+      var done = say(S.ended, name) + (slider && first ? " " + S.rateIt : "");
+      if (slider) { slider.disabled = false; slider.focus(); } else if (replay) play.focus();
+      update(done);
     });
     video.addEventListener("error", function () {
-      status.textContent = "A video could not be loaded. Please reload the page.";
+      tell(S.couldNotLoad);
     });
   });
   sliders.forEach(function (slider) {
     slider.addEventListener("input", function () {
       moved[slider.name] = true;
       document.getElementById(slider.dataset.value).textContent = slider.value;
-      update();
+      update(null);
     });
   });
   form.addEventListener("submit", function (event) {

@@ -5,14 +5,15 @@ from django.core.exceptions import ValidationError
 from django.core.management.base import BaseCommand, CommandError
 
 from evaluation.study.bundles import BundleError
+from evaluation.study.language import study_languages
 from evaluation.study.models import Study
-from evaluation.study.services import InvalidInput, study_import_bundle, study_update
+from evaluation.study.services import InvalidInput, study_check_language, study_import_bundle, study_update
 
 # option -> Study field; the dashboard's settings form sets the same fields
 SETTINGS = {"catch_failures": "catch_failures", "straight_lining": "exclude_straight_lining",
             "rushing_rt_ms": "rushing_rt_ms", "rushing_share": "rushing_share", "sound_check": "sound_check",
             "screen_out_url": "screen_out_redirect_url", "screen_out_code": "screen_out_code",
-            "question": "question_text", "no_preference": "allow_no_preference",
+            "question": "question_text", "language": "language", "no_preference": "allow_no_preference",
             "post_screening": "mushra_post_screening", "reference_threshold": "mushra_reference_threshold",
             "reference_share": "mushra_reference_share"}
 
@@ -43,6 +44,9 @@ class Command(BaseCommand):
         rules.add_argument("--screen-out-code", metavar="CODE", help="the code a failed sound check shows")
         paradigm = parser.add_argument_group("the paradigm's settings (bundle format 3; docs/study.md)")
         paradigm.add_argument("--question", metavar="TEXT", help="the question each trial asks (blank: the paradigm's)")
+        paradigm.add_argument("--language", metavar="CODE",
+                              help=f"the participant pages' language, one of {', '.join(study_languages())} "
+                                   f"(default {_default('language')}; fixed once participants have answered)")
         paradigm.add_argument("--no-preference", action=argparse.BooleanOptionalAction, default=None,
                               dest="no_preference", help="A/B: offer \"No preference\" (default off)")
         paradigm.add_argument("--post-screening", action=argparse.BooleanOptionalAction, default=None,
@@ -63,6 +67,8 @@ class Command(BaseCommand):
         except ValidationError as exc:  # checked first: a refused setting leaves nothing imported
             raise CommandError(f"{bundle}: refused: {'; '.join(f'{k}: {v[0]}' for k, v in exc.message_dict.items())}")
         try:
+            if "language" in changes:  # refused before the import too: a study answered in one language keeps it
+                study_check_language(Study.objects.filter(slug=study).first(), changes["language"])
             sentence_set = study_import_bundle(slug=study, zip_path=bundle, open_study=open, source_filename=bundle.name,
                                                replace=replace)
             s = study_update(sentence_set.study, **changes) if changes else sentence_set.study
@@ -79,7 +85,7 @@ class Command(BaseCommand):
                           f"{'excluded' if s.exclude_straight_lining else 'kept'}, rushing "
                           + (f"under {s.rushing_rt_ms} ms on more than {s.rushing_share:.0%} of trials"
                              if s.rushing_rt_ms else "off")
-                          + f"; sound check {'on' if s.sound_check else 'off'}")
+                          + f"; sound check {'on' if s.sound_check else 'off'}; language {s.language}")
 
 
 def _default(field: str):
