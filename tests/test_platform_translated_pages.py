@@ -45,9 +45,24 @@ class Shown(HTMLParser):
             self.add(data)
 
     def add(self, text):
-        text = re.sub(r"\s+", " ", text).strip(" .,;:!?¡¿…")
-        if re.search(r"[^\W\d_]{2}", text):  # words, not numbers, letters or symbols
-            self.strings.add(text)
+        if string_shown(text):
+            self.strings.add(string_shown(text))
+
+
+def string_shown(text: str) -> str | None:
+    """``text`` as compared: its spaces collapsed, the punctuation around it gone; None without words (a
+    number, a letter, a symbol)."""
+    text = re.sub(r"\s+", " ", text).strip(" .,;:!?¡¿…")
+    return text if re.search(r"[^\W\d_]{2}", text) else None
+
+
+def english_left(english: set[str], translated: set[str], language: str) -> list[str]:
+    """What a page in ``language`` shows of English: strings its English twin shows too (the study's own and
+    the words the language writes alike aside), and any English msgid its catalogue translates."""
+    same = same_in(language)
+    left = {s for s in english & translated if s not in (TITLE, CODE) and not any(p.match(s) for p in same)}
+    text = "\n".join(translated)  # a placeholder stands for words of one string, not across two
+    return sorted(left) + [msgid for msgid, p in english_patterns(language).items() if p.search(text)]
 
 
 def shown(html: str) -> set[str]:
@@ -108,13 +123,7 @@ def test_no_page_shows_its_own_english_strings(client, make_study, paradigm, lan
     english = pages(client, twin(make_study, paradigm, "en"))
     translated = pages(client.__class__(), twin(make_study, paradigm, language))
     assert english.keys() == translated.keys()
-    same = same_in(language)
-    catalogue = english_patterns(language)
     for name, html in translated.items():
         assert f'<html lang="{language}">' in html, name
-        left = {s for s in shown(english[name]) & shown(html)
-                if s not in (TITLE, CODE) and not any(p.match(s) for p in same)}
-        assert not left, f"{paradigm} {name} page in {language} shows English: {sorted(left)}"
-        text = "\n".join(shown(html))  # a placeholder stands for words of one string, not across two
-        found = [msgid for msgid, p in catalogue.items() if p.search(text)]
-        assert not found, f"{paradigm} {name} page in {language} shows English: {found}"
+        left = english_left(shown(english[name]), shown(html), language)
+        assert not left, f"{paradigm} {name} page in {language} shows English: {left}"

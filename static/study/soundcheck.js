@@ -14,14 +14,19 @@
   var TONE = 0.22, LEVEL = 0.2;  // s, linear gain
   var GAPS = [0.35, 0.5, 0.3, 0.45, 0.4, 0.55];  // s between tones, uneven so that counting needs listening
 
+  var playing = false;
+
   play.addEventListener("click", function () {
+    if (playing) return;
     var Context = window.AudioContext || window.webkitAudioContext;
     if (!Context) {
       status.textContent = S.noAudio;
       return;
     }
     var ctx = new Context();
-    play.disabled = true;
+    // not disabled while the tones play: a disabled button would drop the keyboard's focus to the page
+    playing = true;
+    play.setAttribute("aria-disabled", "true");
     status.textContent = S.listen;
     var t = ctx.currentTime + 0.3, last = null;
     for (var i = 0; i < tones; i++) {
@@ -43,7 +48,8 @@
       document.getElementById("sound-played").value = "1";
       heard.disabled = false;
       submit.disabled = false;
-      play.disabled = false;
+      playing = false;
+      play.removeAttribute("aria-disabled");
       play.textContent = S.playAgain;
       status.textContent = S.howMany;
       heard.focus();

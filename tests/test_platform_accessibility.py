@@ -1,0 +1,169 @@
+"""axe-core over every participant page (issue 36): each paradigm, each language (English, German, Spanish),
+a desktop and a phone viewport, at load and after the clips have ended. Consent, sound check (before and
+after its tones), instructions, a trial page, completion and screen-out with and without a redirect link,
+and the closed-study message: no violation of the WCAG 2.0, 2.1 and 2.2 A and AA rules may be found. The
+same walk checks that a German or Spanish page shows none of the English strings that its English twin
+shows, also once its script has spoken. Set $A11Y_REPORT to a file to get the table of findings (JSON)."""
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+
+from browser_wait import wait_until
+from chromium import DESKTOP, PHONE, browser_marks
+from platform_helpers import manifest_for, media_root, write_bundle  # noqa: F401
+from test_platform_browser import browser  # noqa: F401
+from test_platform_translated_pages import CODE, TITLE, english_left, string_shown
+
+pytestmark = browser_marks()
+TAGS = ["wcag2a", "wcag2aa", "wcag21a", "wcag21aa", "wcag22aa"]
+LANGUAGES = ["en", "de", "es"]
+REPORT: list[dict] = []
+
+# the strings a page shows in the browser: its text, title and labels, as the participant meets them now
+SHOWN = """(() => {
+  const out = [document.title], walk = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT);
+  while (walk.nextNode()) if (!walk.currentNode.parentElement.closest('script, style, noscript')) out.push(walk.currentNode.textContent);
+  for (const name of ['aria-label', 'title', 'alt', 'placeholder'])
+    document.querySelectorAll(`[${name}]`).forEach(e => out.push(e.getAttribute(name)));
+  return out; })()"""
+
+
+def axe_violations(page) -> list[dict]:
+    """axe-core's violations of the page as it is now, at the WCAG A and AA tags (axe from axe-playwright-python)."""
+    from axe_playwright_python.base import AXE_SCRIPT
+
+    if not page.evaluate("typeof axe !== 'undefined'"):
+        page.evaluate(AXE_SCRIPT)
+    options = {"runOnly": {"type": "tag", "values": TAGS}, "resultTypes": ["violations"]}
+    return page.evaluate(f"axe.run(document, {json.dumps(options)}).then(r => r.violations)")
+
+
+class Walk:
+    """One study's participant pages audited in one language: each state at both viewports."""
+
+    def __init__(self, paradigm: str, language: str, english: dict | None):
+        self.paradigm, self.language, self.english = paradigm, language, english
+        self.shown: dict[str, set[str]] = {}
+        self.problems: list[str] = []
+
+    def audit(self, page, state: str) -> None:
+        assert page.get_attribute("html", "lang") == self.language, state
+        for viewport, size in (("desktop", DESKTOP), ("phone", PHONE)):
+            page.set_viewport_size(size)
+            found = axe_violations(page)
+            REPORT.append({"page": state, "paradigm": self.paradigm, "language": self.language,
+                           "viewport": viewport, "violations": [v["id"] for v in found]})
+            self.problems += [f"{state} ({self.language}, {viewport}): {v['id']} ({v['impact']}) at "
+                              f"{[n['target'] for n in v['nodes']][:3]}" for v in found]
+        page.set_viewport_size(DESKTOP)
+        self.shown[state] = {s for s in map(string_shown, page.evaluate(SHOWN)) if s}
+        if self.english is not None:
+            left = english_left(self.english[state], self.shown[state], self.language)
+            self.problems += [f"{state} ({self.language}): English {left}"] if left else []
+
+
+def study_for(paradigm: str, language: str, tmp_path):
+    from evaluation.study.models import Study
+    from evaluation.study.services import study_import_bundle, study_update
+
+    slug = f"{paradigm}-{language}"
+    bundle = write_bundle(tmp_path / f"{slug}.zip", manifest_for(1, paradigm=paradigm, prefix=slug))
+    study_import_bundle(slug=slug, zip_path=bundle, open_study=True)
+    return study_update(Study.objects.get(slug=slug), language=language, title=TITLE, familiarisation_trials=1,
+                        sound_check=paradigm == "real-or-synthesised", allow_no_preference=paradigm == "ab",
+                        completion_redirect_url="https://recruit.example/done?cc={code}",
+                        screen_out_redirect_url="https://recruit.example/out?cc={code}", screen_out_code=CODE)
+
+
+def finish(participant) -> None:
+    """Answer what the participant has left, through the services (the walk audits the first trial page)."""
+    from evaluation.study.services import page_answer, trial_answer
+
+    for page in participant.trials.filter(response="").order_by("page").values_list("page", flat=True).distinct():
+        trials = list(participant.trials.filter(page=page))
+        if participant.study.paradigm == "mushra":
+            page_answer(participant=participant, page=page, ratings={t.index: "50" for t in trials},
+                        reaction_time_ms=500, played_to_end=True)
+        else:
+            code = {"real-or-synthesised": "real", "ab": "A"}.get(participant.study.paradigm, "3")
+            trial_answer(participant=participant, index=trials[0].index, response=code, reaction_time_ms=500,
+                         played_to_end=True)
+
+
+def walk(browser, live_server, study, w: Walk) -> None:  # noqa: F811
+    from evaluation.study import services
+    from evaluation.study.models import Participant
+
+    page = browser.new_context(viewport=DESKTOP).new_page()
+    entry = f"{live_server.url}/s/{study.slug}/"
+    page.goto(entry)
+    w.audit(page, "consent")
+    page.check("input[name=consent]")
+    page.click("form.consent button[type=submit]")
+    participant = Participant.objects.get(study=study)
+    if study.sound_check:
+        page.wait_for_selector("#sound-play")
+        w.audit(page, "sound check")
+        page.click("#sound-play")
+        wait_until(page, "!document.getElementById('id_heard').disabled", timeout=20000)
+        w.audit(page, "sound check, tones played")
+        page.fill("#id_heard", page.get_attribute("#sound-check", "data-tones"))
+        page.click("#sound-submit")
+    page.wait_for_selector(".facts")
+    w.audit(page, "instructions")
+    page.click("a.button")
+    page.wait_for_selector("video.clip")
+    w.audit(page, "trial")
+    for video in page.evaluate("[...document.querySelectorAll('video.clip')].map(v => v.id)"):
+        page.click(f"button.play[data-for='{video}']")
+        wait_until(page, f"document.getElementById('{video}').ended", timeout=15000)
+        slider = page.locator(f"input[data-for='{video}']")
+        if slider.count():
+            slider.fill("70")
+    wait_until(page, "[...document.querySelectorAll('button.answer, #next')].every(b => !b.disabled)")
+    w.audit(page, "trial, clips ended")
+    finish(participant)
+    page.goto(f"{entry}done/")
+    w.audit(page, "completion, redirect link")
+    services.study_update(study, completion_redirect_url="")
+    page.reload()
+    w.audit(page, "completion")
+    if study.sound_check:  # the pages no paradigm changes: screened out, with a link and without; a message
+        deaf = browser.new_context(viewport=DESKTOP).new_page()
+        deaf.goto(entry)
+        deaf.check("input[name=consent]")
+        deaf.click("form.consent button[type=submit]")
+        deaf.wait_for_selector("#sound-play")
+        screened = Participant.objects.filter(study=study).latest("started_at")
+        for _ in range(services.SOUND_CHECK_ATTEMPTS):
+            services.participant_sound_check(participant=screened, heard="99")
+        deaf.goto(f"{entry}screened-out/")
+        w.audit(deaf, "screened out, redirect link")
+        services.study_update(study, screen_out_redirect_url="", screen_out_code="")
+        deaf.reload()
+        w.audit(deaf, "screened out")
+        services.study_set_open(study, False)
+        deaf.context.clear_cookies()
+        deaf.goto(entry)
+        w.audit(deaf, "message (closed study)")
+
+
+@pytest.mark.django_db(transaction=True)
+@pytest.mark.parametrize("paradigm", ["real-or-synthesised", "ab", "acr", "acr-hr", "mushra"])
+def test_axe_finds_nothing_on_any_participant_page_in_any_language(browser, live_server, media_root, tmp_path,  # noqa: F811
+                                                                  paradigm):
+    english = None
+    problems = []
+    for language in LANGUAGES:
+        w = Walk(paradigm, language, english)
+        walk(browser, live_server, study_for(paradigm, language, tmp_path), w)
+        english = english or w.shown
+        problems += w.problems
+    if os.environ.get("A11Y_REPORT"):
+        with open(os.environ["A11Y_REPORT"], "a") as f:
+            f.writelines(json.dumps(row) + "\n" for row in REPORT)
+    REPORT.clear()
+    assert not problems, "\n".join(problems)
