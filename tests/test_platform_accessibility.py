@@ -65,6 +65,14 @@ class Walk:
             self.problems += [f"{state} ({self.language}): English {left}"] if left else []
 
 
+def write_report() -> None:
+    """Append the audits so far to the file $A11Y_REPORT names, one JSON object a line."""
+    if os.environ.get("A11Y_REPORT"):
+        with open(os.environ["A11Y_REPORT"], "a") as f:
+            f.writelines(json.dumps(row) + "\n" for row in REPORT)
+    REPORT.clear()
+
+
 def study_for(paradigm: str, language: str, tmp_path):
     from evaluation.study.models import Study
     from evaluation.study.services import study_import_bundle, study_update
@@ -162,8 +170,28 @@ def test_axe_finds_nothing_on_any_participant_page_in_any_language(browser, live
         walk(browser, live_server, study_for(paradigm, language, tmp_path), w)
         english = english or w.shown
         problems += w.problems
-    if os.environ.get("A11Y_REPORT"):
-        with open(os.environ["A11Y_REPORT"], "a") as f:
-            f.writelines(json.dumps(row) + "\n" for row in REPORT)
-    REPORT.clear()
+    write_report()
     assert not problems, "\n".join(problems)
+
+
+@pytest.mark.django_db(transaction=True)
+def test_axe_finds_nothing_on_the_experimenters_login_and_dashboard(browser, live_server, media_root, tmp_path):  # noqa: F811
+    """The dashboard stays in English; axe holds it to the same rules (best practices aside: the admin's login
+    has no <h1>, the participants table an empty header over its delete buttons)."""
+    from django.contrib.auth import get_user_model
+
+    study_for("acr", "en", tmp_path)
+    get_user_model().objects.create_user("ada", password="lovelace-1843", is_staff=True)
+    w = Walk("dashboard", "en-gb", None)
+    page = browser.new_context(viewport=DESKTOP).new_page()
+    page.goto(f"{live_server.url}/admin/login/?next=/dashboard/")
+    w.audit(page, "login")
+    page.fill("#id_username", "ada")
+    page.fill("#id_password", "lovelace-1843")
+    page.click("input[type=submit]")
+    page.wait_for_url("**/dashboard/")
+    w.audit(page, "dashboard")
+    page.goto(f"{live_server.url}/dashboard/acr-en/")
+    w.audit(page, "dashboard, a study")
+    write_report()
+    assert not w.problems, "\n".join(w.problems)
