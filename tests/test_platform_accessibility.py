@@ -3,24 +3,29 @@ a desktop and a phone viewport, at load and after the clips have ended. Consent,
 after its tones), instructions, a trial page, completion and screen-out with and without a redirect link,
 and the closed-study message: no violation of the WCAG 2.0, 2.1 and 2.2 A and AA rules may be found. The
 same walk checks that a German or Spanish page shows none of the English strings that its English twin
-shows, also once its script has spoken. Set $A11Y_REPORT to a file to get the table of findings (JSON)."""
+shows, also once its script has spoken. Set $A11Y_REPORT to a file to get the table of findings (JSON), and
+$I18N_SCREENSHOTS_DIR to a folder for phone-sized screenshots of the German and Spanish pages (docs/i18n/
+holds a few)."""
 from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 
 import pytest
 
 from browser_wait import wait_until
 from chromium import DESKTOP, PHONE, browser_marks
+from evaluation.study.language import study_languages
 from platform_helpers import manifest_for, media_root, write_bundle  # noqa: F401
 from test_platform_browser import browser  # noqa: F401
 from test_platform_translated_pages import CODE, TITLE, english_left, string_shown
 
 pytestmark = browser_marks()
 TAGS = ["wcag2a", "wcag2aa", "wcag21a", "wcag21aa", "wcag22aa"]
-LANGUAGES = ["en", "de", "es"]
+LANGUAGES = study_languages()  # English first (the twin the others are compared with), then every catalogue
 REPORT: list[dict] = []
+SCREENSHOTS = ("consent", "sound check, tones played", "trial, clips ended", "completion, redirect link")
 
 # the strings a page shows in the browser: its text, title and labels, as the participant meets them now
 SHOWN = """(() => {
@@ -58,11 +63,23 @@ class Walk:
                            "viewport": viewport, "violations": [v["id"] for v in found]})
             self.problems += [f"{state} ({self.language}, {viewport}): {v['id']} ({v['impact']}) at "
                               f"{[n['target'] for n in v['nodes']][:3]}" for v in found]
+        if os.environ.get("I18N_SCREENSHOTS_DIR") and self.language != "en" and state in SCREENSHOTS:
+            self.screenshot(page, state)
         page.set_viewport_size(DESKTOP)
         self.shown[state] = {s for s in map(string_shown, page.evaluate(SHOWN)) if s}
         if self.english is not None:
             left = english_left(self.english[state], self.shown[state], self.language)
             self.problems += [f"{state} ({self.language}): English {left}"] if left else []
+
+    def screenshot(self, page, state: str) -> None:
+        """The page at phone size, in 64 colours (a few kB)."""
+        from PIL import Image
+
+        folder = Path(os.environ["I18N_SCREENSHOTS_DIR"])
+        folder.mkdir(parents=True, exist_ok=True)
+        name = f"{self.language}-{self.paradigm}-{state.split(',')[0].replace(' ', '-')}.png"
+        page.screenshot(path=str(folder / name), full_page=True)
+        Image.open(folder / name).convert("RGB").quantize(64).save(folder / name, optimize=True)
 
 
 def write_report() -> None:

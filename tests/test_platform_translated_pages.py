@@ -12,6 +12,7 @@ import pytest
 
 from catalogues import english_patterns, same_in
 from evaluation.study import services
+from evaluation.study.language import study_languages
 from evaluation.study.models import Participant
 from evaluation.study.views import script_strings
 from platform_helpers import make_study, media_root  # noqa: F401
@@ -21,6 +22,7 @@ TITLE, CODE = "Pilot 36", "OUT36"  # the study's own, shown as written in every 
 SHOWN_ATTRIBUTES = {"aria-label", "title", "alt", "placeholder", "data-question",
                     *(f"data-{key}" for key in script_strings())}  # what a page shows, says or will say
 PARADIGMS = ["real-or-synthesised", "ab", "acr", "acr-hr", "mushra"]
+TRANSLATED = [code for code in study_languages() if code != "en"]  # every catalogue: de, es, and any added
 
 
 class Shown(HTMLParser):
@@ -117,7 +119,7 @@ def twin(make_study, paradigm: str, language: str):
         screen_out_redirect_url="https://recruit.example/out?cc={code}")
 
 
-@pytest.mark.parametrize("language", ["de", "es"])
+@pytest.mark.parametrize("language", TRANSLATED)
 @pytest.mark.parametrize("paradigm", PARADIGMS)
 def test_no_page_shows_its_own_english_strings(client, make_study, paradigm, language):
     english = pages(client, twin(make_study, paradigm, "en"))
