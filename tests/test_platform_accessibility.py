@@ -17,9 +17,9 @@ import pytest
 from browser_wait import wait_until
 from chromium import DESKTOP, PHONE, browser_marks
 from evaluation.study.language import study_languages
-from platform_helpers import manifest_for, media_root, write_bundle  # noqa: F401
+from platform_helpers import make_study, media_root  # noqa: F401
 from test_platform_browser import browser  # noqa: F401
-from test_platform_translated_pages import CODE, TITLE, english_left, string_shown
+from test_platform_translated_pages import english_left, string_shown, twin
 
 pytestmark = browser_marks()
 TAGS = ["wcag2a", "wcag2aa", "wcag21a", "wcag21aa", "wcag22aa"]
@@ -88,19 +88,6 @@ def write_report() -> None:
         with open(os.environ["A11Y_REPORT"], "a") as f:
             f.writelines(json.dumps(row) + "\n" for row in REPORT)
     REPORT.clear()
-
-
-def study_for(paradigm: str, language: str, tmp_path):
-    from evaluation.study.models import Study
-    from evaluation.study.services import study_import_bundle, study_update
-
-    slug = f"{paradigm}-{language}"
-    bundle = write_bundle(tmp_path / f"{slug}.zip", manifest_for(1, paradigm=paradigm, prefix=slug))
-    study_import_bundle(slug=slug, zip_path=bundle, open_study=True)
-    return study_update(Study.objects.get(slug=slug), language=language, title=TITLE, familiarisation_trials=1,
-                        sound_check=paradigm == "real-or-synthesised", allow_no_preference=paradigm == "ab",
-                        completion_redirect_url="https://recruit.example/done?cc={code}",
-                        screen_out_redirect_url="https://recruit.example/out?cc={code}", screen_out_code=CODE)
 
 
 def finish(participant) -> None:
@@ -178,13 +165,12 @@ def walk(browser, live_server, study, w: Walk) -> None:  # noqa: F811
 
 @pytest.mark.django_db(transaction=True)
 @pytest.mark.parametrize("paradigm", ["real-or-synthesised", "ab", "acr", "acr-hr", "mushra"])
-def test_axe_finds_nothing_on_any_participant_page_in_any_language(browser, live_server, media_root, tmp_path,  # noqa: F811
-                                                                  paradigm):
+def test_axe_finds_nothing_on_any_participant_page_in_any_language(browser, live_server, make_study, paradigm):  # noqa: F811
     english = None
     problems = []
     for language in LANGUAGES:
         w = Walk(paradigm, language, english)
-        walk(browser, live_server, study_for(paradigm, language, tmp_path), w)
+        walk(browser, live_server, twin(make_study, paradigm, language), w)
         english = english or w.shown
         problems += w.problems
     write_report()
@@ -192,12 +178,12 @@ def test_axe_finds_nothing_on_any_participant_page_in_any_language(browser, live
 
 
 @pytest.mark.django_db(transaction=True)
-def test_axe_finds_nothing_on_the_experimenters_login_and_dashboard(browser, live_server, media_root, tmp_path):  # noqa: F811
+def test_axe_finds_nothing_on_the_experimenters_login_and_dashboard(browser, live_server, make_study):  # noqa: F811
     """The dashboard stays in English; axe holds it to the same rules (best practices aside: the admin's login
     has no <h1>, the participants table an empty header over its delete buttons)."""
     from django.contrib.auth import get_user_model
 
-    study_for("acr", "en", tmp_path)
+    twin(make_study, "acr", "en")
     get_user_model().objects.create_user("ada", password="lovelace-1843", is_staff=True)
     w = Walk("dashboard", "en-gb", None)
     page = browser.new_context(viewport=DESKTOP).new_page()

@@ -163,3 +163,30 @@ def test_answers_of_a_german_study_export_with_the_codes_and_columns_of_an_engli
             assert en[0] == de[0], name  # the same columns
     rows = list(csv.DictReader(io.StringIO(exports["de"]["responses.csv"].decode())))
     assert {r["response"] for r in rows} == {"real", "synthesised"}
+
+
+HOOKS = {  # what tools outside the project find on the pages, in every language
+    "consent": [r'<input type="checkbox" name="consent"'],
+    "sound check": [r'id="sound-check" class="sound-check" data-tones="\d+"', r'id="sound-play"', r'id="id_heard"',
+                    r'id="sound-submit"'],
+    "instructions": [r'<a class="button primary" href="/s/[\w-]+/trial/">'],
+    "trial": [r'<video id="[\w-]+" class="clip', r'<button type="button"[^>]* class="play" data-for="[\w-]+"'],
+    "done": [r'id="completion-code"', r'id="redirect"'],
+    "screened out": [r'id="screen-out-code"', r'id="redirect"'],
+}
+
+
+@pytest.mark.parametrize("language", ["en", "de", "es"])
+@pytest.mark.parametrize("paradigm, trial_hooks", [
+    ("real-or-synthesised", [r'class="answer" disabled data-key="\w"']),
+    ("mushra", [r'class="clip optional"', r'<button type="submit" id="next"']),
+])
+def test_the_pages_hooks_are_the_same_in_every_language(client, make_study, paradigm, trial_hooks, language):
+    from test_platform_translated_pages import pages, twin
+
+    got = pages(client, twin(make_study, paradigm, language))
+    for page, hooks in (HOOKS | {"trial": HOOKS["trial"] + trial_hooks}).items():
+        if page in got:
+            for hook in hooks:
+                assert re.search(hook, got[page]), f"{paradigm} {page} ({language}): no {hook}"
+    assert paradigm == "mushra" or HOOKS.keys() <= got.keys()  # every page seen

@@ -111,10 +111,12 @@ def pages(client, study) -> dict[str, str]:
 
 
 def twin(make_study, paradigm: str, language: str):
+    """A study of one sentence in ``paradigm`` and ``language``, its every page shown: the sound check in the
+    paper's paradigm, A/B's "No preference", the redirect links."""
     study = make_study(f"{paradigm}-{language}", 1, paradigm=paradigm, familiarisation=1,
                        sound_check=paradigm == "real-or-synthesised")
     return services.study_update(
-        study, language=language, title=TITLE, screen_out_code=CODE,
+        study, language=language, title=TITLE, screen_out_code=CODE, allow_no_preference=paradigm == "ab",
         completion_redirect_url="https://recruit.example/done?cc={code}",
         screen_out_redirect_url="https://recruit.example/out?cc={code}")
 

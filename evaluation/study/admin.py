@@ -6,9 +6,10 @@ from .models import AuditEntry, Clip, Participant, Sentence, SentenceSet, Study,
 
 @admin.register(Study)
 class StudyAdmin(admin.ModelAdmin):
-    list_display = ["slug", "title", "is_open", "design", "familiarisation_trials", "created_at"]
-    list_filter = ["is_open", "design"]
+    list_display = ["slug", "title", "is_open", "design", "familiarisation_trials", "language", "created_at"]
+    list_filter = ["is_open", "design", "language"]
     search_fields = ["slug", "title"]
+    readonly_fields = ["language"]  # set by the import and the dashboard, which refuse a change after answers
 
 
 @admin.register(SentenceSet)

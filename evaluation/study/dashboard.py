@@ -40,8 +40,8 @@ class StudySettingsForm(forms.ModelForm):
         model = Study
         fields = ["title", "design", "familiarisation_trials", "completion_redirect_url", "catch_failures",
                   "exclude_straight_lining", "rushing_rt_ms", "rushing_share", "sound_check",
-                  "screen_out_redirect_url", "screen_out_code", "language", "question_text", "consent_text", "instructions_text",
-                  "allow_no_preference", "mushra_post_screening", "mushra_reference_threshold",
+                  "screen_out_redirect_url", "screen_out_code", "language", "question_text", "consent_text",
+                  "instructions_text", "allow_no_preference", "mushra_post_screening", "mushra_reference_threshold",
                   "mushra_reference_share"]
         widgets = {"consent_text": forms.Textarea(attrs={"rows": 5}),
                    "instructions_text": forms.Textarea(attrs={"rows": 4})}

@@ -30,7 +30,8 @@ DEFAULT_QUESTION = {
 }
 _ACR_TASK = gettext_noop("rate each on a five-point scale from Excellent to Bad")
 TASK = {
-    REAL_OR_SYNTHESISED: gettext_noop("decide for each whether it is a real recording or was synthesised by a computer"),
+    REAL_OR_SYNTHESISED: gettext_noop(
+        "decide for each whether it is a real recording or was synthesised by a computer"),
     AB: gettext_noop("compare them two at a time and say which one's lips match the speech better"),
     ACR: _ACR_TASK,
     ACR_HR: _ACR_TASK,

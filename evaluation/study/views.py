@@ -24,11 +24,13 @@ from . import selectors, services
 from .models import Clip, Participant, Study
 from .paradigms import AB, ACR, ACR_HR, ACR_LABELS, MUSHRA, NO_PREFERENCE, REAL_OR_SYNTHESISED
 
-ANSWERS = {  # (stored value, button label) of each single-answer paradigm's buttons; labels in the page's language
-    REAL_OR_SYNTHESISED: [("real", pgettext_lazy("answer", "Real")), ("synthesised", pgettext_lazy("answer", "Synthesised"))],
+ANSWERS = {  # (stored value, button label in the page's language) of each single-answer paradigm's buttons
+    REAL_OR_SYNTHESISED: [("real", pgettext_lazy("answer", "Real")),
+                          ("synthesised", pgettext_lazy("answer", "Synthesised"))],
     ACR: [(str(5 - i), gettext_lazy(label)) for i, label in enumerate(ACR_LABELS)],
     ACR_HR: [(str(5 - i), gettext_lazy(label)) for i, label in enumerate(ACR_LABELS)],
-    AB: [("A", pgettext_lazy("the first video of a pair", "A")), ("B", pgettext_lazy("the second video of a pair", "B"))],
+    AB: [("A", pgettext_lazy("the first video of a pair", "A")),
+         ("B", pgettext_lazy("the second video of a pair", "B"))],
 }
 NO_PREFERENCE_LABEL = pgettext_lazy("answer", "No preference")
 
