@@ -76,8 +76,7 @@ def consent(page):
 
 def sound_check(page):
     page.wait_for_selector("#sound-play:focus")
-    focus(page, "#sound-play")
-    page.keyboard.press("Enter")
+    press(page, "Enter", "#sound-play")  # the focus stays on it while the tones play
     wait_until(page, "document.activeElement.id === 'id_heard'", timeout=20000)
     focus(page, "#id_heard")
     page.keyboard.type(page.get_attribute("#sound-check", "data-tones"))
