@@ -1,7 +1,9 @@
 // The sound check: the browser makes the tones (Web Audio), so no file can be read to find their number;
-// the answer field opens only once the last tone has really played through the audio graph.
+// the answer field opens only once the last tone has really played through the audio graph. What it says
+// comes in the page's language from the status line's data-* attributes.
 (function () {
   "use strict";
+  var S = document.getElementById("sound-status").dataset;  // the page's words (views.script_strings)
   var box = document.getElementById("sound-check");
   var play = document.getElementById("sound-play");
   var heard = document.getElementById("id_heard");
@@ -12,15 +14,20 @@
   var TONE = 0.22, LEVEL = 0.2;  // s, linear gain
   var GAPS = [0.35, 0.5, 0.3, 0.45, 0.4, 0.55];  // s between tones, uneven so that counting needs listening
 
+  var playing = false;
+
   play.addEventListener("click", function () {
+    if (playing) return;
     var Context = window.AudioContext || window.webkitAudioContext;
     if (!Context) {
-      status.textContent = "This browser cannot play sounds; please use another browser.";
+      status.textContent = S.noAudio;
       return;
     }
     var ctx = new Context();
-    play.disabled = true;
-    status.textContent = "Listen…";
+    // not disabled while the tones play: a disabled button would drop the keyboard's focus to the page
+    playing = true;
+    play.setAttribute("aria-disabled", "true");
+    status.textContent = S.listen;
     var t = ctx.currentTime + 0.3, last = null;
     for (var i = 0; i < tones; i++) {
       var osc = ctx.createOscillator(), gain = ctx.createGain();
@@ -41,9 +48,10 @@
       document.getElementById("sound-played").value = "1";
       heard.disabled = false;
       submit.disabled = false;
-      play.disabled = false;
-      play.textContent = "Play again";
-      status.textContent = "How many tones did you hear?";
+      playing = false;
+      play.removeAttribute("aria-disabled");
+      play.textContent = S.playAgain;
+      status.textContent = S.howMany;
       heard.focus();
     });
   });
