@@ -32,6 +32,9 @@ class SWDNNConfig:
     mfcc_rate: int = MFCC_RATE  # MFCC frames per second (10 ms hop)
     audio_shift: int = 0  # MFCC frames the audio window lies in the past of centred (a shorter look-ahead)
     visual_shift: int = 0  # video frames the visual window lies in the future of centred, at most its half
+    # inputs are z-scored with their training std, floored here: 1 for one-hot inputs (heard phones), which are
+    # then only centred, so that a phone the training never heard cannot reach the network a million strong
+    input_std_floor: float = 1e-6
 
     def __post_init__(self):
         check_windows(audio_window=self.audio_window, visual_window=self.visual_window)
@@ -92,10 +95,11 @@ class Normaliser:
     visual_std: np.ndarray  # (dims,)
 
     @classmethod
-    def fit(cls, mfcc: np.ndarray, visual: np.ndarray) -> "Normaliser":
-        """From all training frames: ``mfcc`` (frames, n_mfcc), ``visual`` (frames, dims)."""
+    def fit(cls, mfcc: np.ndarray, visual: np.ndarray, *, input_floor: float = 1e-6) -> "Normaliser":
+        """From all training frames: ``mfcc`` (frames, n_mfcc), ``visual`` (frames, dims); the inputs' std
+        floored at ``input_floor``."""
         floor = 1e-6  # a constant coefficient must not divide by zero
-        return cls(mfcc.mean(0).astype(np.float32), np.maximum(mfcc.std(0), floor).astype(np.float32),
+        return cls(mfcc.mean(0).astype(np.float32), np.maximum(mfcc.std(0), input_floor).astype(np.float32),
                    visual.mean(0).astype(np.float32), np.maximum(visual.std(0), floor).astype(np.float32))
 
     def mfcc_z(self, mfcc: np.ndarray) -> np.ndarray:

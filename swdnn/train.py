@@ -68,12 +68,12 @@ def default_device() -> str:
     return "cuda" if torch.cuda.is_available() else "cpu"
 
 
-def normaliser_for(recordings: list[Recording]) -> Normaliser:
+def normaliser_for(recordings: list[Recording], *, input_floor: float = 1e-6) -> Normaliser:
     """Training statistics: MFCCs over all frames (the audio windows reach into the silence), AAM
     parameters over the speech frames (the targets), so that z = 0 is the training mean the paper's
     "always the mean" baseline predicts and that baseline scores an MSE of about 1."""
     return Normaliser.fit(np.concatenate([r.mfcc for r in recordings]),
-                          np.concatenate([r.visual[r.speech_rows] for r in recordings]))
+                          np.concatenate([r.visual[r.speech_rows] for r in recordings]), input_floor=input_floor)
 
 
 def mean_baseline_mse(data: WindowedData) -> float:
@@ -146,7 +146,7 @@ def fit(
     windows = dict(audio_window=model_config.audio_window, visual_window=model_config.visual_window,
                    fps=model_config.fps, mfcc_rate=model_config.mfcc_rate, audio_shift=model_config.audio_shift,
                    visual_shift=model_config.visual_shift)
-    norm = normaliser_for(train)
+    norm = normaliser_for(train, input_floor=model_config.input_std_floor)
     train_data = _z(windowed(train, speech_only=not train_config.rest_frames, **windows), norm)
     val_data = _z(windowed(val, speech_only=False, **windows), norm)
     if len(train_data) < 2:

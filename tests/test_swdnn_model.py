@@ -117,7 +117,7 @@ def test_the_end_to_end_timing_counts_the_frames_between_two_files_and_splits_th
 
     r = predict_file_ms_per_frame(untrained_model(), short_s=1.0, long_s=3.0)
     assert r["frames"] == frame_count(3.0, 30) - frame_count(1.0, 30)
-    stages = ("read", "mfcc", "network")
+    stages = ("read", "mfcc", "network", "rest gate")
     assert r["total"]["ms_wall"] == pytest.approx(sum(r[k]["ms_wall"] for k in stages))
     assert r["total"]["ms_cpu"] == pytest.approx(sum(r[k]["ms_cpu"] for k in stages))
     assert r["total"]["ms_wall"] > 0

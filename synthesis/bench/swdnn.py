@@ -23,13 +23,15 @@ def predict_file_ms_per_frame(model: SWDNNModel, *, rate: int = 44100, short_s: 
     then :meth:`SWDNNModel.predict`), per video frame: the difference between a ``long_s`` and a
     ``short_s`` WAV at ``rate`` Hz, so that start-up (imports, the first call) is left out.
 
-    Returns ms per frame, wall and CPU (all threads), for the whole and its parts (read, MFCC, network).
+    Returns ms per frame, wall and CPU (all threads), for the whole and its parts (read, MFCC, network, the
+    rest gate's voice activity detection: :mod:`synthesis.models.rest`).
     """
     import tempfile
 
     from swdnn.network import predict as net_predict
 
-    from synthesis.media import read_audio, write_wav
+    from synthesis.media import mono, read_audio, write_wav
+    from synthesis.models.rest import rest_outside_speech
 
     rng = np.random.default_rng(0)
     times = {}
@@ -46,12 +48,14 @@ def predict_file_ms_per_frame(model: SWDNNModel, *, rate: int = 44100, short_s: 
             stage["read"] = (time.perf_counter() - w0, time.process_time() - c0)
             mf, frames = model.features(audio, r)
             stage["mfcc"] = (time.perf_counter() - w0, time.process_time() - c0)
-            net_predict(model.net_, model.normaliser_, mf, frames)
+            y = net_predict(model.net_, model.normaliser_, mf, frames)
             stage["network"] = (time.perf_counter() - w0, time.process_time() - c0)
+            rest_outside_speech(y, mono(audio), r, fps=model.fps, rest=model.rest_, reach_s=model.gate_reach_s)
+            stage["rest gate"] = (time.perf_counter() - w0, time.process_time() - c0)
             times[s] = (frames, stage)
     (n_short, short), (n_long, long) = times[short_s], times[long_s]
     out, prev = {}, (0.0, 0.0)
-    for name in ("read", "mfcc", "network"):
+    for name in ("read", "mfcc", "network", "rest gate"):
         d = [(long[name][i] - short[name][i]) / (n_long - n_short) * 1000 for i in (0, 1)]
         out[name] = {"ms_wall": d[0] - prev[0], "ms_cpu": d[1] - prev[1]}
         prev = d
@@ -106,6 +110,7 @@ def bench(*, device: str | None = None, visual_dims: int = 47, seconds_of_audio:
     model.net_ = SWDNN(cfg).eval()
     model.normaliser_ = Normaliser(np.zeros(cfg.n_mfcc, np.float32), np.ones(cfg.n_mfcc, np.float32),
                                    np.zeros(visual_dims, np.float32), np.ones(visual_dims, np.float32))
+    model.rest_ = np.zeros(visual_dims, np.float32)  # a trained model's rest: the gate is timed as predict runs it
     rate = 16000
     audio = (0.1 * np.random.default_rng(0).normal(size=int(seconds_of_audio * rate))).astype(np.float32)
     model.predict(audio[:rate], rate)  # warm-up: the filterbank, the first forward pass
@@ -119,14 +124,14 @@ def bench(*, device: str | None = None, visual_dims: int = 47, seconds_of_audio:
         chunk_s.append(time.perf_counter() - tc)
     tc = time.perf_counter()
     frames += len(stream.finish())
-    row("stream, 10 ms chunks (MFCC + network, CPU)", (sum(chunk_s) + time.perf_counter() - tc) / frames, f,
+    row("stream, 10 ms chunks (MFCC + network + rest gate, CPU)", (sum(chunk_s) + time.perf_counter() - tc) / frames, f,
         matmul=mm, note=f"latency = look-ahead {stream.lookahead_ms():.0f} ms + chunk 10 ms + compute "
                         f"{1000 * np.median(chunk_s):.1f} ms median, {1000 * max(chunk_s):.1f} ms worst per chunk")
 
     # End to end on the CPU, as `python -m synthesis predict` runs: a 44.1 kHz WAV in, parameters out.
     mm = matmul_flops()
     e2e = predict_file_ms_per_frame(model)
-    parts = ", ".join(f"{k} {e2e[k]['ms_wall']:.3f}" for k in ("read", "mfcc", "network"))
+    parts = ", ".join(f"{k} {e2e[k]['ms_wall']:.3f}" for k in ("read", "mfcc", "network", "rest gate"))
     row("predict end to end, 44.1 kHz file (CPU)", e2e["total"]["ms_wall"] / 1000, f, matmul=mm,
         note=f"per video frame: {parts} ms; {e2e['total']['ms_cpu']:.3f} ms CPU (all threads); "
              f"300 s minus 3 s of audio", end_to_end=e2e)

@@ -11,13 +11,18 @@ window with phones; here the phones are recognised, not given, so the window lea
 confusions too (/p b m/ look alike, so those cost the lips little).
 
 PocketSphinx's allphone search has no lattice to take posteriors from, so the vector is the one-best
-phone's. Streaming (:class:`StreamingPhones`) decodes as the sound comes and takes a frame's phone as
+phone's. Beside it goes the frame's **loudness**: its log energy (25 ms around the frame) in dB below a
+running peak, which starts at a voice's usual level (``START_PEAK_DB``), rises at once to any louder frame
+and falls ``PEAK_DECAY_DB`` a frame (never below ``MIN_PEAK_DB``), so that a voice's own level and the
+microphone's gain drop out after a word or two; divided by 10 and clipped at -4 (40 dB down: silence). The peak is causal, so the live page and ``predict`` agree.
+Streaming (:class:`StreamingPhones`) decodes as the sound comes and takes a frame's phone as
 final ``SETTLE_MS`` behind the newest sound; the model's look-ahead includes it.
 """
 from __future__ import annotations
 
 import os
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -26,10 +31,12 @@ from synthesis.corpus import PHONE_SET, SILENCES
 RATE = 16_000  # Hz: the acoustic model's rate
 PHONES = tuple(sorted(PHONE_SET - set(SILENCES))) + ("sil",)
 SETTLE_MS = 100.0  # streaming: a frame's phone is taken as final this far behind the newest sound
-
-
-class PhoneError(ValueError):
-    """Audio the phone front end cannot use; the message says what was expected."""
+HOP = RATE // 100  # samples a frame, 10 ms
+HALF = RATE // 80  # samples each side of a frame's centre that its loudness covers (12.5 ms)
+PEAK_DECAY_DB = 0.02  # dB a frame (2 dB/s) the loudness's running peak falls by
+START_PEAK_DB = -30.0  # dBFS: the running peak before any sound, a speaking voice's usual level
+MIN_PEAK_DB = -50.0  # dBFS: the peak falls no lower, so that a long silence does not become loud
+FLOOR = -4.0  # the loudness feature's floor (40 dB below the peak)
 
 
 @dataclass(frozen=True)
@@ -49,7 +56,8 @@ class PhoneFrontEnd:
 
     @property
     def dims(self) -> int:
-        return len(PHONES)
+        """Columns a frame: one per phone, and the loudness."""
+        return len(PHONES) + 1
 
     def decoder(self):
         import pocketsphinx
@@ -59,22 +67,46 @@ class PhoneFrontEnd:
                                     lm=None, lw=self.lw, samprate=RATE, bestpath=False, loglevel="FATAL")
 
     def features(self, audio: np.ndarray, rate: int, n_frames: int) -> np.ndarray:
-        """(n_frames, len(PHONES)) float32 one-hot phones at 100 Hz of mono ``audio`` at ``rate`` Hz."""
+        """(n_frames, dims) float32 at 100 Hz of mono ``audio`` at ``rate`` Hz: one-hot phones, then loudness."""
+        x = to_16k(audio, rate)
         d = self.decoder()  # a fresh decoder: its cepstral mean would carry over from the last utterance
         d.start_utt()
-        d.process_raw(pcm16(audio, rate), full_utt=True)
+        d.process_raw(pcm16(x), full_utt=True)
         d.end_utt()
-        return one_hot(d.seg(), n_frames)
+        return np.concatenate([one_hot(d.seg(), n_frames), Loudness().frames(x, 0, n_frames)[:, None]], axis=1)
 
 
-def pcm16(audio: np.ndarray, rate: int) -> bytes:
-    """16 kHz 16-bit mono PCM of float audio in [-1, 1]."""
-    from synthesis.features.mfcc import resample
+def to_16k(audio: np.ndarray, rate: int) -> np.ndarray:
+    """Mono float audio at the acoustic model's rate (soxr, as :class:`StreamingPhones` resamples)."""
+    import soxr
 
     x = np.asarray(audio, np.float32).reshape(-1)
-    if rate != RATE:
-        x = resample(x, int(rate), RATE)
+    return x if rate == RATE else soxr.resample(x, int(rate), RATE).astype(np.float32)
+
+
+def pcm16(x: np.ndarray) -> bytes:
+    """16-bit PCM of float audio in [-1, 1]."""
     return (np.clip(x, -1, 1) * 32767).astype("<i2").tobytes()
+
+
+class Loudness:
+    """The loudness column (module docstring): frames in order, the running peak carried from call to call."""
+
+    def __init__(self):
+        self.peak = START_PEAK_DB
+
+    def frames(self, x: np.ndarray, base: int, upto: int, first: int | None = None) -> np.ndarray:
+        """Frames ``first`` (default the next) to ``upto`` of 16 kHz audio ``x`` whose sample 0 is ``base``."""
+        first = 0 if first is None else first
+        centre = np.arange(first, upto) * HOP - base
+        c = np.concatenate([[0.0], np.cumsum(np.square(x, dtype=np.float64))])
+        lo, hi = np.clip(centre - HALF, 0, len(x)), np.clip(centre + HALF, 0, len(x))
+        db = 10 * np.log10((c[hi] - c[lo]) / np.maximum(hi - lo, 1) + 1e-10)
+        out = np.empty(len(db), np.float32)
+        for i, e in enumerate(db):
+            self.peak = max(e, self.peak - PEAK_DECAY_DB, MIN_PEAK_DB)
+            out[i] = max((e - self.peak) / 10, FLOOR)
+        return out
 
 
 def _index(word: str) -> int:
@@ -82,13 +114,13 @@ def _index(word: str) -> int:
     return PHONES.index(w) if w in PHONES else PHONES.index("sil")
 
 
-def one_hot(segments, n_frames: int, *, upto: int | None = None) -> np.ndarray:
+def one_hot(segments, n_frames: int) -> np.ndarray:
     """(n_frames, len(PHONES)) from PocketSphinx segments (``word``, ``start_frame``, ``end_frame``); frames
-    no segment covers are ``sil``; only frames below ``upto`` are filled when given."""
+    no segment covers are ``sil``."""
     out = np.zeros((n_frames, len(PHONES)), np.float32)
     covered = np.zeros(n_frames, bool)
     for s in segments or []:
-        a, b = max(0, s.start_frame), min(n_frames, s.end_frame + 1, upto if upto is not None else n_frames)
+        a, b = max(0, s.start_frame), min(n_frames, s.end_frame + 1)
         if b > a:
             out[a:b, _index(s.word)] = 1
             covered[a:b] = True
@@ -97,8 +129,9 @@ def one_hot(segments, n_frames: int, *, upto: int | None = None) -> np.ndarray:
 
 
 class StreamingPhones:
-    """One-hot phone frames of sound arriving in chunks: frame ``i`` is returned once the sound reaches
-    ``SETTLE_MS`` past its window, its phone then taken from the decoder's best path so far."""
+    """Input frames of sound arriving in chunks, as :class:`synthesis.models.swdnn.StreamingMFCC` gives
+    cepstra: frame ``i`` is returned once the sound reaches ``SETTLE_MS`` past its window, its phone then
+    taken from the decoder's best path so far; :meth:`finish` gives the rest from the final path."""
 
     def __init__(self, rate: int, frontend: PhoneFrontEnd):
         import soxr
@@ -107,29 +140,101 @@ class StreamingPhones:
         self._decoder = frontend.decoder()
         self._decoder.start_utt()
         self._resampler = None if self.rate == RATE else soxr.ResampleStream(self.rate, RATE, 1, dtype="float32")
-        self.received = 0  # 16 kHz samples so far
-        self.emitted = 0
+        self._loudness = Loudness()
+        self._x = np.empty(0, np.float32)  # 16 kHz audio from sample _base on: what later loudness windows need
+        self._base = 0
+        self.received = 0  # input samples so far
+        self.emitted = 0  # frames returned so far
 
-    def push(self, samples: np.ndarray, *, last: bool = False) -> np.ndarray:
+    def _decode(self, samples: np.ndarray, *, last: bool) -> None:
         x = np.asarray(samples, np.float32).reshape(-1)
+        self.received += len(x)
         if self._resampler is not None:
-            x = self._resampler.resample_chunk(x, last=last)
+            x = self._resampler.resample_chunk(x, last=last).astype(np.float32)
         if len(x):
-            self._decoder.process_raw((np.clip(x, -1, 1) * 32767).astype("<i2").tobytes(), full_utt=False)
-            self.received += len(x)
-        ready = int(np.floor((self.received / RATE * 1000 - self.fe.frame_ms - SETTLE_MS) / 10)) + 1
-        if ready <= self.emitted:
-            return np.empty((0, len(PHONES)), np.float32)
-        frames = one_hot(self._decoder.seg(), ready)[self.emitted:]
-        self.emitted = ready
-        return frames
+            self._decoder.process_raw(pcm16(x), full_utt=False)
+            self._x = np.concatenate([self._x, x])
 
-    def finish(self, n_frames: int) -> np.ndarray:
-        """The remaining frames up to ``n_frames`` in all, from the final best path."""
-        self.push(np.empty(0, np.float32), last=True)
+    def _frames(self, segments, upto: int) -> np.ndarray:
+        phones = one_hot(segments, upto)[self.emitted:]
+        loud = self._loudness.frames(self._x, self._base, upto, self.emitted)
+        self.emitted = upto
+        keep = max(0, upto * HOP - HALF - self._base)  # samples no later frame's window reaches back to
+        self._x, self._base = self._x[keep:], self._base + keep
+        return np.concatenate([phones, loud[:, None]], axis=1)
+
+    def push(self, samples: np.ndarray) -> np.ndarray:
+        """Next chunk, (n,) mono; returns the frames now final, (m, dims)."""
+        self._decode(samples, last=False)
+        ready = int(np.floor((self.received / self.rate * 1000 - self.fe.frame_ms - SETTLE_MS) / 10)) + 1
+        if ready <= self.emitted:
+            return np.empty((0, self.fe.dims), np.float32)
+        return self._frames(self._decoder.seg(), ready)
+
+    def finish(self) -> np.ndarray:
+        """The remaining frames, up to ``n_mfcc_frames(duration)``, from the final best path."""
+        from synthesis.features.mfcc import n_mfcc_frames
+
+        self._decode(np.empty(0, np.float32), last=True)
         self._decoder.end_utt()
-        if n_frames <= self.emitted:
-            return np.empty((0, len(PHONES)), np.float32)
-        frames = one_hot(self._decoder.seg(), n_frames)[self.emitted:]
-        self.emitted = n_frames
-        return frames
+        total = n_mfcc_frames(self.received / self.rate)
+        if total <= self.emitted:
+            return np.empty((0, self.fe.dims), np.float32)
+        return self._frames(self._decoder.seg(), total)
+
+
+# --------------------------------------------------------------------------------------------- corpus
+FILE = "heard_phones.npy"  # per utterance: (n_mfcc_frames, len(PHONES)) float32, the front end's frames
+MANIFEST = "heard_phones.json"  # at the corpus root: the front end they were made with
+
+_WORKER: dict = {}
+
+
+def _init_worker(root: str, frontend: dict) -> None:
+    from synthesis.corpus import Corpus
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _WORKER.update(corpus=Corpus(root), fe=PhoneFrontEnd.from_dict(frontend))
+
+
+def _one(utt: str) -> str:
+    from synthesis.features.mfcc import n_mfcc_frames
+    from synthesis.media import atomic_path, mono
+
+    c, fe = _WORKER["corpus"], _WORKER["fe"]
+    audio, rate = c.audio(utt)
+    x = fe.features(mono(audio), rate, n_mfcc_frames(len(audio) / rate))
+    with atomic_path(c.path(utt, FILE), suffix=".npy") as tmp:
+        with open(tmp, "wb") as f:
+            np.save(f, x)
+    return utt
+
+
+def corpus_phone_frames(corpus, frontend: PhoneFrontEnd, *, splits=("train", "val"), workers: int = 2,
+                        progress: bool = True) -> None:
+    """Write :data:`FILE` for every utterance of ``splits`` that lacks one (all again if the front end
+    changed), with a progress bar; an interrupted run resumes."""
+    import json
+    import sys
+
+    from tqdm import tqdm
+
+    from synthesis.media import atomic_path
+    from synthesis.workers import worker_results
+
+    manifest = corpus.root / MANIFEST
+    settings = frontend.to_dict()
+    same = manifest.is_file() and json.loads(manifest.read_text()) == settings
+    utts = [u for split in splits for u in corpus.ids(split)]
+    todo = [u for u in utts if not (same and corpus.path(u, FILE).is_file())]
+    with atomic_path(manifest) as tmp:
+        Path(tmp).write_text(json.dumps(settings))
+    bar = tqdm(total=len(utts), initial=len(utts) - len(todo), unit="utt", desc="phones heard", disable=not progress,
+               file=sys.stderr)
+    try:
+        with worker_results(_one, todo, workers=max(1, workers), initializer=_init_worker,
+                            initargs=(str(corpus.root), settings)) as results:
+            for _ in results:
+                bar.update(1)
+    finally:
+        bar.close()

@@ -23,6 +23,7 @@ from swdnn.windows import Recording, speech_frames
 
 from synthesis.corpus import Corpus, CorpusError, speech_span
 from synthesis.media import frame_count, mono
+from synthesis.features.phones import FILE as PHONES_FILE, SETTLE_MS, PhoneFrontEnd, StreamingPhones, corpus_phone_frames
 from synthesis.models.rest import CHUNK_S, StreamingGate, corpus_rest, rest_outside_speech
 
 KIND = "swdnn"
@@ -35,18 +36,19 @@ class SWDNNError(ValueError):
 
 
 # ------------------------------------------------------------------------------------------ corpus
-def corpus_recordings(corpus: Corpus, split: str, *, n_mfcc: int) -> list[Recording]:
-    """The utterances of one split as :class:`swdnn.windows.Recording` (first ``n_mfcc`` cepstra, AAM
-    parameters at video rate, the speech frames from ``phones.lab``)."""
+def corpus_recordings(corpus: Corpus, split: str, *, n_mfcc: int, inputs: str = "mfcc.npy") -> list[Recording]:
+    """The utterances of one split as :class:`swdnn.windows.Recording` (the first ``n_mfcc`` columns of the
+    100 Hz ``inputs``: the cepstra, or the any-voice model's :data:`synthesis.features.phones.FILE`; AAM
+    parameters at video rate; the speech frames from ``phones.lab``)."""
     recs = []
     for utt in corpus.ids(split):
-        for name in ("mfcc.npy", "visual.npy", "phones.lab"):
+        for name in (inputs, "visual.npy", "phones.lab"):
             if not corpus.path(utt, name).is_file():
                 raise CorpusError(f"{corpus.path(utt, name)}: missing (run `python -m synthesis features "
                                   f"{corpus.root}` first)")
-        mfcc, visual = corpus.mfcc(utt), corpus.visual(utt)
+        mfcc, visual = np.load(corpus.path(utt, inputs), allow_pickle=False), corpus.visual(utt)
         if mfcc.ndim != 2 or mfcc.shape[1] < n_mfcc:
-            raise CorpusError(f"{corpus.path(utt, 'mfcc.npy')}: shape {mfcc.shape}, needs at least {n_mfcc} cepstra")
+            raise CorpusError(f"{corpus.path(utt, inputs)}: shape {mfcc.shape}, needs at least {n_mfcc} columns")
         start, end = speech_span(corpus.phones(utt))
         recs.append(Recording(mfcc=np.ascontiguousarray(mfcc[:, :n_mfcc], dtype=np.float32), n_frames=len(visual),
                               visual=visual.astype(np.float32),
@@ -66,10 +68,12 @@ class SWDNNModel:
     kind = KIND
 
     def __init__(self, config: SWDNNConfig | None = None, train_config: TrainConfig | None = None, *,
-                 frontend=None, device: str | None = None):
+                 frontend=None, phones=None, device: str | None = None):
         self.config = config or SWDNNConfig()
         self.train_config = train_config or TrainConfig()
         self.frontend = frontend  # audio_features.FrontEnd; the corpus's when None
+        # features.phones.PhoneFrontEnd: the any-voice model's inputs, heard phones; None: the paper's MFCCs
+        self.phones = phones
         self.device = device
         self.fps = self.config.fps
         self.aam_hash = ""
@@ -85,8 +89,12 @@ class SWDNNModel:
 
         self.frontend = self.frontend or corpus_frontend(corpus)
         self.aam_hash = aam_hash(corpus.aam_path)
-        train = corpus_recordings(corpus, "train", n_mfcc=self.config.n_mfcc)
-        val = corpus_recordings(corpus, "val", n_mfcc=self.config.n_mfcc)
+        inputs = "mfcc.npy"
+        if self.phones is not None:
+            corpus_phone_frames(corpus, self.phones, progress=progress is not None)
+            inputs = PHONES_FILE
+        train = corpus_recordings(corpus, "train", n_mfcc=self.config.n_mfcc, inputs=inputs)
+        val = corpus_recordings(corpus, "val", n_mfcc=self.config.n_mfcc, inputs=inputs)
         if not train:
             raise CorpusError(f"{corpus.root}: the training split is empty")
         if not val:
@@ -101,8 +109,9 @@ class SWDNNModel:
         return self
 
     def features(self, audio: np.ndarray, rate: int) -> tuple[np.ndarray, int]:
-        """(MFCC frames (n, n_mfcc) raw, video frames) of an audio array, refusing audio too short."""
-        from synthesis.features.mfcc import mfcc
+        """(input frames at 100 Hz (n, n_mfcc) raw: MFCCs, or heard phones; video frames) of an audio array,
+        refusing audio too short."""
+        from synthesis.features.mfcc import mfcc, n_mfcc_frames
 
         samples = np.asarray(audio)
         if samples.ndim == 2 and samples.shape[1] > 2:
@@ -113,6 +122,8 @@ class SWDNNModel:
         if duration < 1 / self.fps or n_frames < 1:
             raise SWDNNError(f"audio of {duration:.3f} s is too short: the SW-DNN needs at least one video frame "
                              f"({1 / self.fps:.3f} s at {self.fps} fps)")
+        if self.phones is not None:
+            return self.phones.features(samples, rate, n_mfcc_frames(duration, self.frontend)), n_frames
         return mfcc(samples, rate, frontend=self.frontend)[:, :self.config.n_mfcc], n_frames
 
     def predict(self, audio: np.ndarray, rate: int) -> np.ndarray:
@@ -140,11 +151,12 @@ class SWDNNModel:
     @property
     def lookahead_ms(self) -> float:
         """Audio past a frame's time needed before it can be drawn, ms: the windows (with the audio
-        window's shift into the past) plus half an MFCC analysis window; chunking and compute come on top."""
+        window's shift into the past) plus what the inputs need past their frame (:func:`input_analysis_ms`);
+        chunking and compute come on top."""
         cfg = self.config
         return (lookahead_ms(audio_window=cfg.audio_window, visual_window=cfg.visual_window, fps=cfg.fps,
                              mfcc_rate=cfg.mfcc_rate, audio_shift=cfg.audio_shift, visual_shift=cfg.visual_shift)
-                + self.frontend.frame_ms / 2)
+                + input_analysis_ms(self.frontend, self.phones))
 
     # ------------------------------------------------------------------------------------------ files
     def state_dict(self) -> dict:
@@ -157,6 +169,7 @@ class SWDNNModel:
             "best_epoch": self.best_epoch_, "best_val_mse": self.best_val_mse_,
             "lookahead_ms": self.lookahead_ms,  # derived from config and frontend, for readers of the file
             "rest": None if self.rest_ is None else [float(v) for v in self.rest_],
+            "inputs": {"kind": "mfcc"} if self.phones is None else self.phones.to_dict(),
         }
 
     def save(self, path: str | os.PathLike) -> None:
@@ -170,8 +183,12 @@ class SWDNNModel:
         from synthesis.models import read_model_state
 
         state = read_model_state(path, kind=KIND, file_format=FILE_FORMAT)
+        inputs = dict(state.get("inputs") or {"kind": "mfcc"})  # files from before any voice: the paper's MFCCs
+        if inputs.get("kind") not in ("mfcc", "phones"):
+            raise SWDNNError(f"{path}: inputs of kind {inputs.get('kind')!r}; this version knows 'mfcc' and 'phones'")
         model = cls(SWDNNConfig(**state["config"]), TrainConfig(**state["train_config"]),
-                    frontend=FrontEnd.from_dict(state["frontend"]))
+                    frontend=FrontEnd.from_dict(state["frontend"]),
+                    phones=PhoneFrontEnd.from_dict(inputs) if inputs["kind"] == "phones" else None)
         model.net_ = SWDNN(model.config)
         model.net_.load_state_dict(state["state"])
         model.net_.eval()
@@ -182,6 +199,12 @@ class SWDNNModel:
         if state.get("rest") is not None:
             model.rest_ = np.asarray(state["rest"], np.float32)
         return model
+
+
+def input_analysis_ms(frontend, phones=None) -> float:
+    """Sound past an input frame's time that the frame needs, ms: half an MFCC analysis window, or for heard
+    phones PocketSphinx's whole window and the streaming decoder's settling time."""
+    return frontend.frame_ms / 2 if phones is None else phones.frame_ms + SETTLE_MS
 
 
 # ----------------------------------------------------------------------------------------- streaming
@@ -261,7 +284,8 @@ class AudioStream:
 
     def __init__(self, model: SWDNNModel, rate: int, *, z_scored: bool = False):
         self.model, self.rate = model, int(rate)
-        self.mfcc = StreamingMFCC(rate, model.frontend)
+        # the inputs as they become final: cepstra, or the any-voice model's heard phones
+        self.mfcc = StreamingMFCC(rate, model.frontend) if model.phones is None else StreamingPhones(rate, model.phones)
         self.predictor = StreamingPredictor(model.net_, model.normaliser_, z_scored=z_scored)
         # raw frames rest outside speech as predict's do; z-scored ones (for benches) are the network's own
         self.gate = None if z_scored or model.rest_ is None else StreamingGate(
@@ -339,21 +363,30 @@ def cmd_train(args) -> int:
 
     corpus = Corpus(args.corpus)
     frontend = corpus_frontend(corpus)
+    phones = PhoneFrontEnd() if getattr(args, "any_voice", False) else None
+    target = getattr(args, "lookahead_ms", None)
+    if target is None and phones is not None:
+        # heard phones settle later than cepstra: the audio window moves into the past by as much, so that the
+        # look-ahead stays the paper's SW-DNN's at the same windows
+        target = round(lookahead_ms(audio_window=args.audio_window, visual_window=args.visual_window, fps=corpus.fps)
+                       + input_analysis_ms(frontend))
     shift, visual_shift = 0, 0
-    if getattr(args, "lookahead_ms", None) is not None:
+    if target is not None:
         try:
-            shift, visual_shift = shifts_for(args.lookahead_ms, audio_window=args.audio_window,
+            shift, visual_shift = shifts_for(target, audio_window=args.audio_window,
                                              visual_window=args.visual_window, fps=corpus.fps,
-                                             analysis_ms=frontend.frame_ms / 2)
+                                             analysis_ms=input_analysis_ms(frontend, phones))
         except ValueError as exc:
-            raise SWDNNError(f"--lookahead-ms {args.lookahead_ms:g}: {exc}") from None
-    config = SWDNNConfig(audio_window=args.audio_window, visual_window=args.visual_window, n_mfcc=args.mfcc,
+            raise SWDNNError(f"--lookahead-ms {target:g}: {exc}") from None
+    config = SWDNNConfig(audio_window=args.audio_window, visual_window=args.visual_window,
+                         n_mfcc=args.mfcc if phones is None else phones.dims,
                          hidden=args.hidden, layers=args.layers, dropout=args.dropout, fps=corpus.fps,
-                         audio_shift=shift, visual_shift=visual_shift)
+                         audio_shift=shift, visual_shift=visual_shift,
+                         input_std_floor=1e-6 if phones is None else 1.0)
     train_config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                                momentum=args.momentum, patience=args.patience, seed=args.seed,
                                weight_decay=args.weight_decay, rest_frames=args.rest_frames)
-    if not 1 <= args.mfcc <= 40:
+    if phones is None and not 1 <= args.mfcc <= 40:
         raise SWDNNError(f"--mfcc {args.mfcc} must be between 1 and 40")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -362,18 +395,20 @@ def cmd_train(args) -> int:
     centred = "centred" if not shift else f"{shift} frames into the past"
     if visual_shift:
         centred += f"; the visual window {visual_shift} frame(s) ahead of its frame"
-    look = SWDNNModel(config, frontend=frontend).lookahead_ms
+    look = SWDNNModel(config, frontend=frontend, phones=phones).lookahead_ms
+    inputs = f"{config.n_mfcc} MFCCs" if phones is None else f"any voice: {phones.dims} phones heard by PocketSphinx"
     print(f"SW-DNN: audio window {config.audio_window} frames (~{10 * config.audio_window + 20} ms, {centred}; "
           f"look-ahead {look:.1f} ms), visual "
           f"window {config.visual_window} frames ({1000 * config.visual_window / corpus.fps:.0f} ms), "
-          f"{config.n_mfcc} MFCCs, {config.layers} x {config.hidden} hidden, dropout {config.dropout}"
+          f"{inputs}, {config.layers} x {config.hidden} hidden, dropout {config.dropout}"
           + (f", weight decay {train_config.weight_decay:g}" if train_config.weight_decay else "")
           + (", trained on every frame" if train_config.rest_frames else "") + "; "
           f"device {device}" + (f"; resuming from {checkpoint}" if checkpoint.exists() else ""))
     bar = EpochBar()
     t0 = time.time()
     try:
-        model = SWDNNModel(config, train_config, device=device).fit(corpus, checkpoint=checkpoint, progress=bar)
+        model = SWDNNModel(config, train_config, phones=phones, device=device).fit(corpus, checkpoint=checkpoint,
+                                                                                 progress=bar)
     finally:
         bar.close()
     model.save(out)
