@@ -110,6 +110,13 @@ def grid_model(grid_corpus, tmp_path_factory):
     return root, root.parent / "swdnn.pt"
 
 
+def test_the_canvas_face_of_a_real_talker_rests_as_its_references_do(grid_model):
+    from test_face_at_rest import TOLERANCE, canvas_against_references
+
+    canvas, references = canvas_against_references(grid_model[0])
+    assert abs(canvas - references) <= TOLERANCE, (canvas, references)
+
+
 def test_features_a_tiny_model_and_a_bundle_work_on_the_import(grid_model, tmp_path):
     from synthesis.bundle import make_bundle
     from synthesis.corpus import Corpus
@@ -118,9 +125,10 @@ def test_features_a_tiny_model_and_a_bundle_work_on_the_import(grid_model, tmp_p
     corpus = Corpus(root)
     for u in corpus.ids():
         assert len(corpus.visual(u)) == len(corpus.landmarks(u))
-    # a 2-epoch network's mouth hardly moves, so its sync cannot be estimated: the parts are what is tested
+    # a 2-epoch network's mouth hardly moves but where it eases to rest around the speech, which the sync
+    # check times as a lag of its own: the parts are what is tested, so its verdict is overruled
     manifest = make_bundle(corpus, [("SW-DNN", str(model))], tmp_path / "grid.zip",
-                           sentences=1, workers=1, catch=2, kinds=("shifted", "recording"))
+                           sentences=1, workers=1, catch=2, kinds=("shifted", "recording"), allow_offsets=True)
     assert manifest["conditions"] == ["GT", "SW-DNN"] and len(manifest["sentences"]) == 1
     # asked for, a recorded corpus's catch trials: the sound shifted (answer "Synthesised") and the raw recording ("Real")
     assert [c["answer"] for c in manifest["catch_trials"]] == ["Synthesised", "Real"]

@@ -27,10 +27,12 @@ def test_train_predict_and_stream_on_the_tiny_corpus(features_root, tmp_path):
     audio, rate = corpus.audio(utt)
     pred = model.predict(audio, rate)
     assert pred.shape == corpus.visual(utt).shape and np.isfinite(pred).all()
-    stream = model.stream(rate, z_scored=True)
+    # streamed in 10 ms chunks, the frames are predict's, rested outside speech alike (compared z-scored)
+    stream = model.stream(rate)
     chunk = rate // 100
     streamed = np.concatenate([stream.push(audio[i:i + chunk]) for i in range(0, len(audio), chunk)]
                               + [stream.finish()])
-    assert np.abs(streamed - model.normaliser_.visual_z(pred)).max() <= 1e-4
+    z = model.normaliser_.visual_z
+    assert np.abs(z(streamed) - z(pred)).max() <= 1e-4
     assert main(["predict", str(out), str(corpus.path(utt, "audio.wav")), "--out", str(tmp_path / "p.npy")]) == 0
     assert np.allclose(np.load(tmp_path / "p.npy"), pred)

@@ -53,7 +53,10 @@ def test_csv_trajectories_load_in_pandas_with_time_parameters_and_named_landmark
     assert list(df.columns[:2]) == ["frame", "time_s"] and list(df["frame"]) == list(range(len(params)))
     assert np.allclose(df["time_s"], np.arange(len(params)) / fps)
     assert np.allclose(df[[f"p{i:02d}" for i in range(params.shape[1])]].to_numpy(), params, rtol=1e-5, atol=1e-3)
-    assert list(df.columns[2 + params.shape[1]:]) == [f"{n}_{a}" for n in names for a in "xy"]
+    assert list(df.columns[2 + params.shape[1]:]) == [f"{n}_{a}" for n in names for a in "xy"] + ["aam_hash"]
+    from synthesis.features.aam import aam_hash
+
+    assert set(df["aam_hash"]) == {aam_hash(setup["corpus"].aam_path)}  # whose canvas the points are drawn on
     lip = df[["inner_lip_upper_1_x", "inner_lip_upper_1_y"]].to_numpy()
     assert np.allclose(lip, landmarks[:, names.index("inner_lip_upper_1")], atol=1e-3)
 

@@ -868,7 +868,7 @@ class AAM:
     def load(cls, path: str | os.PathLike) -> "AAM":
         """Read ``aam.npz``; the stored hash must match the stored content. Formats 1 (no mesh margin), 2
         (no canvas frame: it draws over the mean frame at the mean pose, as it did), 3 (whole faces) and 4
-        (the canvas nearest the mean shape) load too; ``features`` rebuilds them (:attr:`format_`)."""
+        (the canvas nearest the mean shape) load too (:attr:`format_` says which); ``features`` rebuilds a format 4."""
         path = Path(path)
         if not path.is_file():
             raise AAMError(f"{path}: no such AAM file (run `python -m synthesis features` first)")

@@ -28,6 +28,7 @@ CHUNK_S = CHUNK / RATE  # 0.032 s
 ON, OFF = 0.5, 0.35  # speech probability that starts and ends a run of speech (Silero's defaults)
 PAD_S = 0.04  # s: frames this close to heard speech keep the model's parameters
 EASE_S = 0.08  # s: and beyond it they ease to rest over this long
+FULL_REACH_S = ONSET_LEAD_S + PAD_S + EASE_S  # s: as far ahead as the gate ever looks
 
 
 class VoiceProbe:
@@ -99,14 +100,18 @@ def gate(flags: np.ndarray, times: np.ndarray, *, reach_s: float) -> np.ndarray:
     return np.clip((PAD_S + EASE_S - d.min(1)) / EASE_S, 0.0, 1.0)
 
 
-FULL_REACH_S = ONSET_LEAD_S + PAD_S + EASE_S  # s: as far ahead as the gate ever looks
-
-
 def corpus_rest(corpus) -> np.ndarray:
-    """(dims,) the parameters of no motion of the corpus's AAM, which a model trained on it rests on."""
-    from synthesis.features.aam import AAM
+    """(dims,) the parameters a model of the corpus rests on: the mean of the training sentences'
+    ``visual.npy`` over their frames at rest. Each sentence's reference is the mean of those frames and the
+    encoding is linear, so this is the AAM's ``rest_params_`` (no motion) to float rounding, read without
+    the AAM."""
+    from synthesis.corpus import rest_frames
 
-    return AAM.load(corpus.aam_path).rest_params_.astype(np.float32)
+    rows = []
+    for utt in corpus.ids("train"):
+        visual = corpus.visual(utt)
+        rows.append(visual[rest_frames(corpus.phones(utt), len(visual), corpus.fps)])
+    return np.concatenate(rows).mean(0).astype(np.float32)
 
 
 def rest_outside_speech(params: np.ndarray, audio: np.ndarray, rate: int, *, fps: float, rest: np.ndarray | None,
@@ -126,9 +131,11 @@ class StreamingGate:
     once the chunks their gate looks at are in, which the reach keeps within the model's look-ahead."""
 
     def __init__(self, rate: int, *, fps: float, rest: np.ndarray, reach_s: float):
-        self.probe, self.fps, self.rest, self.reach_s = VoiceProbe(rate), float(fps), rest, reach_s
+        self.probe, self.fps, self.rest = VoiceProbe(rate), float(fps), rest
+        self.reach_s = min(reach_s, FULL_REACH_S)
         self._held: list[np.ndarray] = []  # frames waiting for their chunks, in order
         self._first = 0  # index of the first held frame
+        self._chunk0 = 0  # index of the probe's first kept flag: older ones can no longer reach a frame
         self._ended = False
 
     def push(self, samples: np.ndarray) -> None:
@@ -147,11 +154,18 @@ class StreamingGate:
             return np.empty((0, len(self.rest)), np.float32)
         t = (self._first + np.arange(len(self._held))) / self.fps
         # a frame's gate is known once every chunk starting by t + reach is complete
-        known = len(self._held) if self._ended else int(np.searchsorted(
-            t, len(self.probe.flags) * CHUNK_S - self.reach_s - 1e-9, side="left"))
+        heard_s = (self._chunk0 + len(self.probe.flags)) * CHUNK_S
+        known = len(self._held) if self._ended else int(np.searchsorted(t, heard_s - self.reach_s - 1e-9, side="left"))
         if not known:
             return np.empty((0, len(self.rest)), np.float32)
         out = np.stack(self._held[:known])
-        g = gate(np.array(self.probe.flags, bool), t[:known], reach_s=self.reach_s)
+        offset = self._chunk0 * CHUNK_S  # the kept flags' time 0
+        g = gate(np.array(self.probe.flags, bool), t[:known] - offset, reach_s=self.reach_s)
         self._held, self._first = self._held[known:], self._first + known
+        # a chunk ending more than PAD + EASE before the next frame can move no later frame (a run cut here
+        # keeps its end, which is all that later frames measure from), so a long session keeps little
+        drop = max(0, int((self._first / self.fps - PAD_S - EASE_S) / CHUNK_S) - 1 - self._chunk0)
+        if drop:
+            del self.probe.flags[:drop]
+            self._chunk0 += drop
         return (self.rest + g[:, None] * (out - self.rest)).astype(np.float32)

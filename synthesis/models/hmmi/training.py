@@ -42,13 +42,11 @@ class Training:
                                       f"{corpus.root}` first)")
         from synthesis.features.aam import aam_hash
         from synthesis.features.extract import corpus_frontend
+        from synthesis.models.rest import corpus_rest
 
         self.frontend = self.frontend or corpus_frontend(corpus)
         self.aam_hash = aam_hash(corpus.aam_path) if corpus.aam_path.is_file() else ""
-        if corpus.aam_path.is_file():
-            from synthesis.models.rest import corpus_rest
-
-            self.rest_ = corpus_rest(corpus)
+        self.rest_ = corpus_rest(corpus)
         utterances = [(corpus.mfcc(utt), corpus.visual(utt), corpus.phones(utt)) for utt in ids]
         validation = [(corpus.mfcc(utt), corpus.phones(utt)) for utt in corpus.ids("val")
                       if corpus.path(utt, "mfcc.npy").is_file()]
