@@ -57,6 +57,27 @@ def live_process(corpus, model):
         proc.wait(30)
 
 
+@contextlib.contextmanager
+def live_page_with_sound(corpus, model, wav):
+    """`synthesis live CORPUS MODEL` (:func:`live_process`) and its page in headless Chromium, at desktop size,
+    whose fake microphone plays ``wav`` (looped), loaded and ready to start; yields (browser, page, base URL,
+    the server's banner line, ``/face.json``)."""
+    from playwright.sync_api import sync_playwright
+
+    from chromium import DESKTOP, FAKE_MEDIA, launch
+
+    with live_process(corpus, model) as (base, banner, face):
+        with sync_playwright() as p:
+            browser = launch(p, *FAKE_MEDIA, f"--use-file-for-fake-audio-capture={wav}")
+            page = browser.new_context(viewport=DESKTOP).new_page()
+            page.goto(base + "/")
+            page.wait_for_function("!document.getElementById('live-start').disabled", timeout=60000)
+            try:
+                yield browser, page, base, banner, face
+            finally:
+                browser.close()
+
+
 @contextlib.asynccontextmanager
 async def running(server):
     """The server's app on a free loopback port; yields its base URL."""

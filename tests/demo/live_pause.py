@@ -19,15 +19,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
-from chromium import DESKTOP, FAKE_MEDIA, launch  # noqa: E402
-from live_helpers import live_process  # noqa: E402
+from live_helpers import live_page_with_sound  # noqa: E402
 
 PAUSE_S = 1.5
 
 
 def main(corpus_dir: str, model: str, sound: str, out: str) -> None:
-    from playwright.sync_api import sync_playwright
-
     from synthesis.media import mono, read_audio, write_wav
 
     out = Path(out)
@@ -37,23 +34,17 @@ def main(corpus_dir: str, model: str, sound: str, out: str) -> None:
     wav = Path(tempfile.mkdtemp()) / "speech.wav"
     write_wav(wav, np.concatenate([pause, mono(x).astype(np.float32), pause]), rate)
     period = 2 * PAUSE_S + len(x) / rate
-    with live_process(corpus_dir, model) as (base, banner, face):
+    with live_page_with_sound(corpus_dir, model, wav) as (_, page, _, banner, _):
         print(banner.strip())
-        with sync_playwright() as p:
-            browser = launch(p, *FAKE_MEDIA, f"--use-file-for-fake-audio-capture={wav}")
-            page = browser.new_context(viewport=DESKTOP).new_page()
-            page.goto(base + "/")
-            page.wait_for_function("!document.getElementById('live-start').disabled", timeout=60000)
-            face_box = page.locator("#live-face")
-            page.click("#live-start")
-            page.wait_for_function("window.liveLog.length > 0", timeout=60000)
-            shots = []
-            for _ in range(int(2 * period * 10)):  # two loops of the file, a capture every 100 ms
-                page.wait_for_timeout(100)
-                last = page.evaluate("window.liveLog.length ? window.liveLog[window.liveLog.length - 1] : null")
-                shots.append((last, face_box.screenshot()))
-            log = page.evaluate("window.liveLog")
-            browser.close()
+        face_box = page.locator("#live-face")
+        page.click("#live-start")
+        page.wait_for_function("window.liveLog.length > 0", timeout=60000)
+        shots = []
+        for _ in range(int(2 * period * 10)):  # two loops of the file, a capture every 100 ms
+            page.wait_for_timeout(100)
+            last = page.evaluate("window.liveLog.length ? window.liveLog[window.liveLog.length - 1] : null")
+            shots.append((last, face_box.screenshot()))
+        log = page.evaluate("window.liveLog")
     # the page's frames know their time in the looped file: the pause is where the file is silent
     rest = float(np.median([f["mouth"] for f in log[:5]]))
     timed = [(f, png) for f, png in shots if f is not None]

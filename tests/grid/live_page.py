@@ -21,15 +21,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
-from chromium import DESKTOP, FAKE_MEDIA, PHONE, launch  # noqa: E402
-from live_helpers import live_process  # noqa: E402
+from chromium import PHONE  # noqa: E402
+from live_helpers import live_page_with_sound  # noqa: E402
 
 
 def main(corpus_dir: str, model: str, out: str) -> None:
     import base64
 
     import cv2
-    from playwright.sync_api import sync_playwright
 
     from synthesis.corpus import Corpus
     from synthesis.media import mono, write_mp4, write_wav
@@ -42,38 +41,32 @@ def main(corpus_dir: str, model: str, out: str) -> None:
     pause = np.zeros(rate, np.float32)
     wav = tmp / "speech.wav"
     write_wav(wav, np.concatenate([pause, mono(x), pause]), rate)
-    with live_process(corpus_dir, model) as (base, banner, face):
+    with live_page_with_sound(corpus_dir, model, wav) as (browser, page, base, banner, face):
         print(banner.strip())
-        with sync_playwright() as p:
-            browser = launch(p, *FAKE_MEDIA, f"--use-file-for-fake-audio-capture={wav}")
-            page = browser.new_context(viewport=DESKTOP).new_page()
-            page.goto(base + "/")
-            page.wait_for_function("!document.getElementById('live-start').disabled", timeout=60000)
-            box = page.locator("#live-face").bounding_box()
-            cast, shots = page.context.new_cdp_session(page), []
+        box = page.locator("#live-face").bounding_box()
+        cast, shots = page.context.new_cdp_session(page), []
 
-            def frame(event):
-                shots.append((event["metadata"]["timestamp"], event["data"]))
-                cast.send("Page.screencastFrameAck", {"sessionId": event["sessionId"]})
+        def frame(event):
+            shots.append((event["metadata"]["timestamp"], event["data"]))
+            cast.send("Page.screencastFrameAck", {"sessionId": event["sessionId"]})
 
-            cast.on("Page.screencastFrame", frame)
-            cast.send("Page.startScreencast", {"format": "png", "everyNthFrame": 1})
-            cast_start = time.time()  # the screencast stamps frames on a clock of its own
-            page.click("#live-start")
-            page.wait_for_function("window.liveLog.length > 0", timeout=60000)
-            start = time.time()
-            page.wait_for_function("window.liveLog.some(f => f.mouth > %f)" % (
-                float(page.get_attribute("#live-face", "data-mouth")) + 2), timeout=60000)
-            page.screenshot(path=str(out / "live-grid-desktop.png"))
-            page.wait_for_timeout(5000 - 1000 * (time.time() - start))
-            cast.send("Page.stopScreencast")
-            phone = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True).new_page()
-            phone.goto(base + "/")
-            phone.wait_for_function("!document.getElementById('live-start').disabled", timeout=60000)
-            phone.click("#live-start")
-            phone.wait_for_function("window.liveLog.length > 10", timeout=60000)
-            phone.screenshot(path=str(out / "live-grid-phone.png"), full_page=True)
-            browser.close()
+        cast.on("Page.screencastFrame", frame)
+        cast.send("Page.startScreencast", {"format": "png", "everyNthFrame": 1})
+        cast_start = time.time()  # the screencast stamps frames on a clock of its own
+        page.click("#live-start")
+        page.wait_for_function("window.liveLog.length > 0", timeout=60000)
+        start = time.time()
+        page.wait_for_function("window.liveLog.some(f => f.mouth > %f)" % (
+            float(page.get_attribute("#live-face", "data-mouth")) + 2), timeout=60000)
+        page.screenshot(path=str(out / "live-grid-desktop.png"))
+        page.wait_for_timeout(5000 - 1000 * (time.time() - start))
+        cast.send("Page.stopScreencast")
+        phone = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True).new_page()
+        phone.goto(base + "/")
+        phone.wait_for_function("!document.getElementById('live-start').disabled", timeout=60000)
+        phone.click("#live-start")
+        phone.wait_for_function("window.liveLog.length > 10", timeout=60000)
+        phone.screenshot(path=str(out / "live-grid-phone.png"), full_page=True)
     # the screencast's frames, held to a steady 25 fps from the start of speech, cropped to the canvas
     x0, y0, w, h = (int(round(v)) for v in (box["x"], box["y"], box["width"], box["height"]))
     times = np.array([t for t, _ in shots])
