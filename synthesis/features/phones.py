@@ -14,8 +14,8 @@ PocketSphinx's allphone search has no lattice to take posteriors from, so the ve
 phone's. Beside it goes the frame's **loudness**: its log energy (25 ms around the frame) in dB below a
 running peak, which starts at a voice's usual level (``START_PEAK_DB``), rises at once to any louder frame
 and falls ``PEAK_DECAY_DB`` a frame (never below ``MIN_PEAK_DB``), so that a voice's own level and the
-microphone's gain drop out after a word or two; divided by 10 and clipped at -4 (40 dB down: silence). The peak is causal, so the live page and ``predict`` agree.
-Streaming (:class:`StreamingPhones`) decodes as the sound comes and takes a frame's phone as
+microphone's gain drop out after a word or two; divided by 10 and clipped at -4 (40 dB down: silence).
+The peak is causal, so the live page and ``predict`` agree. Streaming (:class:`StreamingPhones`) decodes as the sound comes and takes a frame's phone as
 final ``SETTLE_MS`` behind the newest sound; the model's look-ahead includes it.
 """
 from __future__ import annotations

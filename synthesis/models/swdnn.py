@@ -323,8 +323,8 @@ class AudioStream:
         return np.concatenate([held, self.gate.take(self.predictor.finish(n_frames))])
 
     def lookahead_ms(self) -> float:
-        """Audio past a frame's time needed before it is emitted, ms: the windows plus half an MFCC
-        analysis window (chunking and compute come on top)."""
+        """Audio past a frame's time needed before it is emitted, ms: :attr:`SWDNNModel.lookahead_ms`
+        (chunking and compute come on top)."""
         return self.model.lookahead_ms
 
 
