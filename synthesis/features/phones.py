@@ -89,6 +89,13 @@ def pcm16(x: np.ndarray) -> bytes:
     return (np.clip(x, -1, 1) * 32767).astype("<i2").tobytes()
 
 
+def energy_db(x: np.ndarray, centres: np.ndarray, half: int) -> np.ndarray:
+    """(frames,) dB of the mean square of ``x`` over ``centres ± half`` samples (clipped to the signal)."""
+    c = np.concatenate([[0.0], np.cumsum(np.square(x, dtype=np.float64))])
+    lo, hi = np.clip(centres - half, 0, len(x)), np.clip(centres + half, 0, len(x))
+    return 10 * np.log10((c[hi] - c[lo]) / np.maximum(hi - lo, 1) + 1e-10)
+
+
 class Loudness:
     """The loudness column (module docstring): frames in order, the running peak carried from call to call."""
 
@@ -96,12 +103,9 @@ class Loudness:
         self.peak = START_PEAK_DB
 
     def frames(self, x: np.ndarray, base: int, upto: int, first: int | None = None) -> np.ndarray:
-        """Frames ``first`` (default the next) to ``upto`` of 16 kHz audio ``x`` whose sample 0 is ``base``."""
+        """Frames ``first`` (default 0) to ``upto`` of 16 kHz audio ``x`` whose sample 0 is ``base``."""
         first = 0 if first is None else first
-        centre = np.arange(first, upto) * HOP - base
-        c = np.concatenate([[0.0], np.cumsum(np.square(x, dtype=np.float64))])
-        lo, hi = np.clip(centre - HALF, 0, len(x)), np.clip(centre + HALF, 0, len(x))
-        db = 10 * np.log10((c[hi] - c[lo]) / np.maximum(hi - lo, 1) + 1e-10)
+        db = energy_db(x, np.arange(first, upto) * HOP - base, HALF)
         out = np.empty(len(db), np.float32)
         for i, e in enumerate(db):
             self.peak = max(e, self.peak - PEAK_DECAY_DB, MIN_PEAK_DB)

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from synthesis.corpus.importer.vad import ONSET_LEAD_S, RATE
+from synthesis.corpus.importer.vad import ONSET_LEAD_S, RATE, load_model
 
 CHUNK = 512  # samples at RATE: Silero's window at 16 kHz
 CHUNK_S = CHUNK / RATE  # 0.032 s
@@ -40,13 +40,8 @@ class VoiceProbe:
 
     def __init__(self, rate: int):
         import soxr
-        import warnings
 
-        from silero_vad import load_silero_vad
-
-        with warnings.catch_warnings():  # torch 2.10+ calls torch.jit.load deprecated; the wheel's model is TorchScript
-            warnings.simplefilter("ignore", DeprecationWarning)
-            self._model = load_silero_vad()
+        self._model = load_model()
         self.rate = int(rate)
         self._resampler = None if self.rate == RATE else soxr.ResampleStream(self.rate, RATE, 1, dtype="float32")
         self._buf = np.empty(0, np.float32)  # 16 kHz samples not yet in a chunk
@@ -123,6 +118,11 @@ def rest_outside_speech(params: np.ndarray, audio: np.ndarray, rate: int, *, fps
     probe = VoiceProbe(rate)
     probe.push(audio, last=True)
     g = gate(np.array(probe.flags, bool), np.arange(len(params)) / fps, reach_s=min(reach_s, FULL_REACH_S))
+    return ease(params, g, rest)
+
+
+def ease(params: np.ndarray, g: np.ndarray, rest: np.ndarray) -> np.ndarray:
+    """``rest + g * (params - rest)``: (frames, dims) parameters kept by the gate's (frames,) ``g``."""
     return (rest + g[:, None] * (params - rest)).astype(params.dtype)
 
 
@@ -158,7 +158,7 @@ class StreamingGate:
         known = len(self._held) if self._ended else int(np.searchsorted(t, heard_s - self.reach_s - 1e-9, side="left"))
         if not known:
             return np.empty((0, len(self.rest)), np.float32)
-        out = np.stack(self._held[:known])
+        out = np.stack(self._held[:known]).astype(np.float32)
         offset = self._chunk0 * CHUNK_S  # the kept flags' time 0
         g = gate(np.array(self.probe.flags, bool), t[:known] - offset, reach_s=self.reach_s)
         self._held, self._first = self._held[known:], self._first + known
@@ -168,4 +168,4 @@ class StreamingGate:
         if drop:
             del self.probe.flags[:drop]
             self._chunk0 += drop
-        return (self.rest + g[:, None] * (out - self.rest)).astype(np.float32)
+        return ease(out, g, self.rest)

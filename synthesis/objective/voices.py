@@ -38,14 +38,11 @@ def pearson(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def log_envelope(audio: np.ndarray, rate: int, times: np.ndarray) -> np.ndarray:
-    """(frames,) log RMS of the sound over ``ENVELOPE_MS`` windows centred at ``times`` (s)."""
-    x = mono(np.asarray(audio)).astype(np.float64)
-    half = int(round(ENVELOPE_MS / 2000 * rate))
-    c = np.concatenate([[0.0], np.cumsum(x * x)])
-    centre = np.round(np.asarray(times) * rate).astype(int)
-    lo, hi = np.clip(centre - half, 0, len(x)), np.clip(centre + half, 0, len(x))
-    energy = (c[hi] - c[lo]) / np.maximum(hi - lo, 1)
-    return np.log(energy + 1e-10)
+    """(frames,) the sound's level in dB (log RMS) over ``ENVELOPE_MS`` windows centred at ``times`` (s)."""
+    from synthesis.features.phones import energy_db
+
+    centres = np.round(np.asarray(times) * rate).astype(int)
+    return energy_db(mono(np.asarray(audio)).astype(np.float64), centres, int(round(ENVELOPE_MS / 2000 * rate)))
 
 
 def voice_sentences(corpus: Corpus, voice: Corpus) -> list[str]:

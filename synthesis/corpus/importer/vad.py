@@ -26,8 +26,8 @@ ONSET_LEAD_S = 0.08  # the first word starts this long before Silero's first spe
 RATE = 16_000
 
 
-@lru_cache(maxsize=1)
-def _model():
+def load_model():
+    """A Silero VAD model of its own (its recurrent state is per stream: the rest gate holds one a stream)."""
     import warnings
 
     from silero_vad import load_silero_vad
@@ -35,6 +35,11 @@ def _model():
     with warnings.catch_warnings():  # torch 2.10+ calls torch.jit.load deprecated; the wheel's model is TorchScript
         warnings.simplefilter("ignore", DeprecationWarning)
         return load_silero_vad()
+
+
+@lru_cache(maxsize=1)
+def _model():
+    return load_model()
 
 
 def heard_span(pcm: bytes) -> tuple[float, float] | None:
