@@ -140,9 +140,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--weight-decay", type=float, default=0.0, metavar="L2",
                    help="L2 penalty on the weights (SGD's weight decay; not in the paper, 0 by default)")
     p.add_argument("--any-voice", action="store_true",
-                   help="a face that follows any voice: the inputs are the phones PocketSphinx's English model of many "
-                        "speakers hears, not the talker's own MFCCs (--mfcc then does not apply); the look-ahead "
-                        "stays the paper's at the same windows unless --lookahead-ms says otherwise")
+                   help="a face that follows any voice: the inputs are phone posteriors from PocketSphinx's English "
+                        "acoustic model of many speakers and the loudness, not the talker's own MFCCs (--mfcc then "
+                        "does not apply), trained half on the phones the alignment says were spoken (docs/swdnn.md); "
+                        "the look-ahead stays the paper's at the same windows unless --lookahead-ms says otherwise")
     p.add_argument("--rest-frames", action="store_true",
                    help="train on every frame, the silences too, not only the speech frames (the paper's), so that "
                         "the network itself rests outside speech; validation stays over the speech frames")

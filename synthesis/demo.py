@@ -28,6 +28,7 @@ DEMO_SWDNN_PATIENCE = 5  # the default demo stops after 5 epochs without a bette
 # the training mean after 40 epochs (validation MSE 1.00, z-scored). On the 720-sentence corpus 0.1
 # reaches in 4 epochs the validation MSE that 1e-2 reaches in 19, and stays stable (docs/results.md).
 DEMO_SWDNN_LR = 0.1
+DEMO_ANY_VOICE_EPOCHS = 20  # the any-voice SW-DNN (`train swdnn --any-voice`) for the live page; FULL=1: 200
 STUDY_SLUG = "demo"
 EXPERIMENTER = "experimenter"
 
@@ -106,6 +107,13 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+def live_command(corpus: Path, any_voice: Path, paper: Path) -> str:
+    """The live page with the any-voice model as its default and the paper's SW-DNN as the other choice."""
+    script = Path(sys.executable).with_name("synthesis")  # the environment's console script
+    command = str(script) if script.is_file() else f"{sys.executable} -m synthesis"
+    return f"{command} live {corpus} {any_voice} --model paper={paper}"
+
+
 def cmd_demo(args) -> int:
     py = sys.executable
     work = Path(args.work)
@@ -113,7 +121,7 @@ def cmd_demo(args) -> int:
     name = "harvard720" if args.full else f"demo{DEMO_SENTENCES}"
     corpus = work / name
     models = work / f"{name}-models"
-    swdnn, hmmi = models / "swdnn.pt", models / "hmmi.pt"
+    swdnn, hmmi, any_voice = models / "swdnn.pt", models / "hmmi.pt", models / "any-voice.pt"
     report = work / f"{name}-evaluation"
     bundle = work / f"{name}-study.zip"
     log: list[tuple[str, float, float]] = []
@@ -159,6 +167,15 @@ def cmd_demo(args) -> int:
         finishing.append(_start("bundle", [py, "-m", "synthesis", "bundle", str(corpus), "--model", f"SW-DNN={swdnn}",
                                            "--model", f"HMMI={hmmi}", "--sentences", "20", "--out", str(bundle),
                                            "--force"]))
+    # the live page's model for any voice (docs/swdnn.md): not in the study, so it trains beside the above
+    if _newer(any_voice, aam):
+        _skip("train any-voice SW-DNN", str(any_voice), log)
+    else:
+        train = [py, "-m", "synthesis", "train", "swdnn", str(corpus), "--any-voice", "--out", str(any_voice),
+                 "--lr", str(DEMO_SWDNN_LR)]
+        train += ["--epochs", "200"] if args.full else ["--epochs", str(DEMO_ANY_VOICE_EPOCHS),
+                                                        "--patience", str(DEMO_SWDNN_PATIENCE)]
+        finishing.append(_start("train any-voice SW-DNN", train, log_path=models / "any-voice-train.log"))
     _wait(*finishing, log=log)
     _wait(database, log=log)
 
@@ -189,6 +206,8 @@ def cmd_demo(args) -> int:
     host = os.environ.get("DEMO_BIND", "127.0.0.1:8000")
     print(f"\nParticipants: http://{host}/s/{STUDY_SLUG}/\nDashboard:    http://{host}/dashboard/ "
           f"(user '{EXPERIMENTER}')\nReport:       {report / 'report.html'}\n", flush=True)
+    print(f"The face live, for your own voice (any voice; the paper's model knows only the demo talker's):\n"
+          f"  {live_command(corpus, any_voice, swdnn)}\n", flush=True)
     if args.no_serve:
         return 0
     os.execv(py, manage + ["serve", "--bind", host])

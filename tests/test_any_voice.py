@@ -1,5 +1,5 @@
-"""A face for any voice: ``train swdnn --any-voice`` (heard phones and loudness in, not the talker's MFCCs),
-its model file, its look-ahead, streaming, and ``experiment voices``."""
+"""A face for any voice: ``train swdnn --any-voice`` (phone posteriors and loudness in, not the talker's MFCCs),
+its front end, its model file, its look-ahead, streaming, the live page, and ``experiment voices``."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,9 +9,10 @@ import pandas as pd
 import pytest
 import torch
 
+from chromium import requires_chromium
 from synthesis.cli import main
 from synthesis.corpus import Corpus
-from synthesis.features.phones import FILE, PHONES, PhoneFrontEnd, StreamingPhones
+from synthesis.features.phones import FILE, PHONES, PosteriorFrontEnd, aligned, to_16k
 from synthesis.media import frame_count
 from synthesis.models import load_model
 
@@ -28,51 +29,105 @@ def grid_speech():
 
 @pytest.fixture(scope="module")
 def any_voice(tiny_features, tmp_path_factory):
-    """A small any-voice SW-DNN trained through the command line on a copy of the tiny corpus."""
+    """A small any-voice SW-DNN trained through the command line on a copy of the tiny corpus, as long as
+    ``tiny_swdnn``: enough that its face moves in speech."""
     import shutil
 
     root = tmp_path_factory.mktemp("any") / "corpus"
     shutil.copytree(tiny_features, root)
     out = root.parent / "any.pt"
     assert main(["train", "swdnn", str(root), "--out", str(out), "--any-voice", "--hidden", "64", "--layers", "2",
-                 "--epochs", "3", "--lr", "0.1"]) == 0
+                 "--epochs", "30", "--lr", "0.1"]) == 0
     return root, out
 
 
-def test_the_front_end_hears_phones_in_speech_and_silence_around_it():
+def test_the_posteriors_hear_phones_in_speech_and_silence_around_it():
     audio, rate = grid_speech()
-    x = PhoneFrontEnd().features(audio, rate, 298)
-    assert x.shape == (298, len(PHONES) + 1) and np.allclose(x[:, :-1].sum(1), 1)
-    phone = np.array(PHONES)[x[:, :-1].argmax(1)]
-    # bbaf2n, "bin blue at f two now": GRID's own alignment has the speech from 0.95 s to 2.12 s
-    # (a breath at 0.45 s is heard as a consonant or two)
-    assert (phone[:80] == "sil").mean() > 0.75 and (phone[110:200] != "sil").mean() > 0.9
+    x = PosteriorFrontEnd().features(audio, rate, 298)
+    assert x.shape == (298, len(PHONES) + 1) and x.dtype == np.float32 and np.allclose(x[:, :-1].sum(1), 1, atol=1e-5)
+    heard, sil = np.array(PHONES)[x[:, :-1].argmax(1)], x[:, PHONES.index("sil")]
+    # bbaf2n, "bin blue at f two now": GRID's alignment has the speech from 0.95 s to 2.12 s; before it the
+    # room's quiet is silence, a breath or a closure, in it the phones of the words
+    assert sil[:90].mean() > 0.15 and sil[100:205].mean() < 0.02
+    assert (heard[100:205] != "sil").mean() > 0.95 and len(set(heard[100:205])) > 10
     loud = x[:, -1]
     # the vowels within 10 dB of the running peak (0), the room's noise before the speech 5 dB further down
     assert np.percentile(loud[110:200], 90) > -1 and np.percentile(loud[110:200], 90) > np.percentile(loud[:40], 90) + 0.5
 
 
-def test_streaming_gives_the_same_loudness_and_mostly_the_same_phones():
+def test_streamed_posteriors_equal_the_files():
     audio, rate = grid_speech()
-    fe = PhoneFrontEnd()
+    fe = PosteriorFrontEnd()
     offline = fe.features(audio, rate, 298)
-    stream, out = StreamingPhones(rate, fe), []
-    for i in range(0, len(audio), rate // 50):
-        out.append(stream.push(audio[i: i + rate // 50]))
-    out.append(stream.finish())
-    online = np.concatenate(out)
-    assert online.shape == offline.shape
-    assert np.allclose(online[:, -1], offline[:, -1], atol=1e-4)
-    # the live decoder's running cepstral mean and partial paths differ from the whole utterance's a little
-    assert (online[:, :-1].argmax(1) == offline[:, :-1].argmax(1)).mean() > 0.6
+    for chunk in (rate // 50, 4096):
+        stream, out = fe.stream(rate), []
+        for i in range(0, len(audio), chunk):
+            out.append(stream.push(audio[i: i + chunk]))
+            # every frame is out once the sound covers its window and the delta-deltas' frames ahead
+            assert sum(map(len, out)) >= int((min(i + chunk, len(audio)) / rate * 1000 - fe.analysis_ms) / 10)
+        out.append(stream.finish())
+        assert np.allclose(np.concatenate(out), offline, atol=1e-5)
+
+
+def test_the_cepstra_are_pocketsphinxs_own():
+    """Fed back into PocketSphinx's decoder, this front end's cepstra decode to the phones it hears in the sound."""
+    import os
+
+    import pocketsphinx
+
+    from synthesis.features import acoustic
+
+    audio, rate = grid_speech()
+    x = to_16k(audio, rate)
+    path = os.path.join(pocketsphinx.get_model_path(), "en-us")
+    hyps = []
+    for feed in ("raw", "cep"):
+        d = pocketsphinx.Decoder(hmm=os.path.join(path, "en-us"), allphone=os.path.join(path, "en-us-phone.lm.bin"),
+                                 lm=None, lw=2.0, samprate=16000, bestpath=False, loglevel="FATAL")
+        d.start_utt()
+        if feed == "raw":
+            d.process_raw((np.clip(x, -1, 1) * 32767).astype("<i2").tobytes(), full_utt=True)
+        else:
+            d.process_cep(acoustic.cepstra(x).astype(np.float32).tobytes(), full_utt=True)
+        d.end_utt()
+        hyps.append([s.word for s in d.seg() if s.word not in ("SIL", "+NSN+", "+SPN+")])
+    import difflib
+
+    # the one-best path flips on small differences (the sound's decoder pads a last frame into its cepstral mean);
+    # a front end a little off decodes to something else: without the lifter 0.0, scaled by 0.7 0.33, log10 0.30
+    assert len(hyps[0]) > 10 and difflib.SequenceMatcher(None, *hyps).ratio() > 0.55, hyps
+
+
+def test_the_acoustic_models_files_are_read_whole():
+    from synthesis.features.acoustic import shipped_model
+
+    m = shipped_model()
+    assert len(m.phones) == 42 and "SIL" in m.phones and m.sen2phone.shape == (5126,)
+    # each senone's mixture weights over a stream's 128 codewords sum to one (less the sendump's rounding)
+    total = np.exp(m.log_weights).sum(1)
+    assert total.shape == (3, 5126) and 0.85 < total.min() and total.max() < 1.01
+    # the context-independent senones, 3 a phone, come first
+    assert list(m.sen2phone[:6]) == [0, 0, 0, 1, 1, 1]
+
+
+def test_training_inputs_are_half_what_was_said(tiny_features):
+    corpus = Corpus(tiny_features)
+    utt = corpus.ids("train")[0]
+    audio, rate = corpus.audio(utt)
+    n = len(np.load(corpus.path(utt, "mfcc.npy")))
+    fe = PosteriorFrontEnd()
+    heard, taught = fe.features(audio, rate, n), fe.training_frames(audio, rate, n, corpus.phones(utt))
+    said = aligned(corpus.phones(utt), n)
+    assert np.allclose(taught[:, :-1], 0.5 * said + 0.5 * heard[:, :-1]) and np.array_equal(taught[:, -1], heard[:, -1])
+    assert (taught[:, :-1].max(1) >= 0.5).all() and np.allclose(taught[:, :-1].sum(1), 1, atol=1e-5)
 
 
 @pytest.mark.slow
 def test_an_any_voice_model_records_its_inputs_and_keeps_the_papers_look_ahead(any_voice):
     root, path = any_voice
     model = load_model(path)
-    assert model.phones == PhoneFrontEnd() and model.config.n_mfcc == len(PHONES) + 1
-    assert torch.load(path, weights_only=True)["inputs"]["kind"] == "phones"
+    assert model.phones == PosteriorFrontEnd() and model.config.n_mfcc == len(PHONES) + 1
+    assert torch.load(path, weights_only=True)["inputs"]["kind"] == "ppg"
     assert model.lookahead_ms <= PAPER_LOOKAHEAD_MS + 0.5 and model.config.audio_shift > 0
     assert (root / Corpus(root).ids("train")[0] / FILE).is_file()  # its training inputs, kept for a resumed run
     audio, rate = grid_speech()
@@ -95,7 +150,7 @@ def test_a_model_file_from_before_any_voice_loads_as_the_papers_mfcc_swdnn(tiny_
     assert model.phones is None and model.lookahead_ms == pytest.approx(PAPER_LOOKAHEAD_MS, abs=0.1)
     state["inputs"] = {"kind": "wav2vec"}
     torch.save(state, tmp_path / "future.pt")
-    with pytest.raises(ValueError, match=r"future\.pt: inputs of kind 'wav2vec'; this version knows 'mfcc' and 'phones'"):
+    with pytest.raises(ValueError, match=r"future\.pt: inputs of kind 'wav2vec'; this version knows 'mfcc' and 'ppg'"):
         load_model(tmp_path / "future.pt")
 
 
@@ -117,3 +172,44 @@ def test_a_face_that_does_not_move_scores_zero():
 
     assert pearson(np.zeros(20), np.arange(20)) == 0.0
     assert pearson(np.arange(20), np.arange(20) * 2 + 1) == pytest.approx(1.0)
+
+
+@pytest.mark.browser
+@pytest.mark.slow
+@requires_chromium()
+def test_the_live_page_with_an_any_voice_model_follows_a_real_voice_and_rests_in_its_pauses(any_voice, tmp_path):
+    """A GRID recording (another talker's real voice) between pauses through the fake microphone, one pass."""
+    import json
+    import urllib.request
+
+    from live_helpers import live_page_with_sound
+
+    from synthesis.media import write_wav
+
+    root, path = any_voice
+    audio, rate = grid_speech()
+    pause_s = 1.5
+    pause = np.zeros(int(pause_s * rate), np.float32)
+    write_wav(tmp_path / "speech.wav", np.concatenate([pause, audio, pause]), rate)
+    period = 2 * pause_s + len(audio) / rate
+    with live_page_with_sound(root, path, tmp_path / "speech.wav") as (_, page, base, _, face):
+        page.click("#live-start")
+        page.wait_for_function("window.liveLog.length && window.liveLog[window.liveLog.length - 1].time_s > %f"
+                               % period, timeout=60000)
+        log = page.evaluate("window.liveLog")
+        page.wait_for_timeout(1500)  # a latency report reaches the server
+        stats = json.load(urllib.request.urlopen(base + "/stats"))
+    t = np.array([f["time_s"] for f in log])
+    mouth = np.array([f["mouth"] for f in log])[t < period]
+    t = t[t < period]
+    # bbaf2n's words are from 0.95 s to 2.12 s of the clip; before 1.2 s the file is digital silence
+    words = (t > pause_s + 1.05) & (t < pause_s + 2.02)
+    pauses = (t < pause_s - 0.3) | (t > pause_s + len(audio) / rate + 0.3)
+    assert words.sum() > 8 and pauses.sum() > 8
+    assert np.ptp(mouth[pauses]) < 0.5  # at rest: the same face, frame after frame
+    assert np.ptp(mouth[words]) > 2 and np.std(mouth[words]) > 5 * max(np.std(mouth[pauses]), 0.05)
+    assert stats["lookahead_ms"] == pytest.approx(load_model(path).lookahead_ms, abs=0.1)
+    assert stats["lookahead_ms"] <= PAPER_LOOKAHEAD_MS + 0.5
+    print(f"mouth in the words {np.ptp(mouth[words]):.1f} px, in the pauses {np.ptp(mouth[pauses]):.2f} px; latency p50 "
+          f"{stats['latency_ms_p50']:.0f} ms, p95 {stats['latency_ms_p95']:.0f} ms, look-ahead {stats['lookahead_ms']} ms")
+    assert stats["latency_reports"] > 0 and stats["latency_ms_p95"] <= stats["lookahead_ms"] + 60

@@ -111,3 +111,19 @@ def test_a_forked_child_computes_features_with_threads_of_its_own():
     with mp.get_context("fork").Pool(1) as pool:
         got = pool.apply_async(mfcc, (x, 44100), {"workers": 2}).get(timeout=60)  # hangs without the fix
     assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("rate", [44100, 48000, 22050, 16000])
+def test_the_streaming_resampler_equals_the_whole_sounds_and_holds_back_a_millisecond(rate):
+    from synthesis.features.mfcc import StreamingResampler, resample
+
+    x = np.random.default_rng(rate).normal(0, 0.1, int(1.3 * rate)).astype(np.float32)
+    whole = resample(x, rate, 16000)
+    for chunk in (rate // 50, 777, 4096):
+        stream, out = StreamingResampler(rate, 16000), []
+        for i in range(0, len(x), chunk):
+            out.append(stream.push(x[i:i + chunk]))
+            heard = min(i + chunk, len(x)) / rate * 16000
+            assert stream.done >= heard - 16  # within 1 ms of the sound heard
+        out.append(stream.push(np.empty(0, np.float32), last=True))
+        assert np.allclose(np.concatenate(out), whole, atol=1e-6)

@@ -212,6 +212,46 @@ def resample(samples: np.ndarray, rate: int, target: int, *, workers: int = 1) -
     return np.concatenate(_parallel(one, list(range(-(-periods // piece))), workers)).astype(np.float32)[:n_out]
 
 
+class StreamingResampler:
+    """:func:`resample` of a sound arriving in chunks: each output sample once no later input can change it,
+    equal (to float rounding) to that sample of :func:`resample` of the whole. It holds back only the
+    filter's reach, under a millisecond at 44.1 or 48 kHz (a streaming resampler like soxr's holds back
+    up to 40 ms, in blocks)."""
+
+    def __init__(self, rate: int, target: int):
+        g = gcd(int(rate), int(target))
+        self.up, self.down = int(target) // g, int(rate) // g
+        self._h = None if self.up == self.down else _resampling_filter(self.up, self.down)
+        self.reach = 0 if self._h is None else len(self._h) // (2 * self.up) + 2  # input samples each side
+        self._buf = np.empty(0, np.float32)
+        self._base = 0  # input index of _buf[0], a multiple of ``down``
+        self.received = 0
+        self.done = 0  # output samples returned so far
+
+    def push(self, samples: np.ndarray, *, last: bool = False) -> np.ndarray:
+        x = np.asarray(samples, np.float32).reshape(-1)
+        self.received += len(x)
+        if self._h is None:
+            self.done += len(x)
+            return x
+        from scipy.signal import resample_poly
+
+        self._buf = np.concatenate([self._buf, x])
+        # output j is centred at input j * down / up and sees ``reach`` inputs each side
+        final = -(-self.received * self.up // self.down) if last else \
+            max(0, (self.received - self.reach) * self.up // self.down)
+        if final <= self.done:
+            return np.empty(0, np.float32)
+        y = resample_poly(self._buf, self.up, self.down, window=self._h)
+        first = self._base * self.up // self.down
+        out = y[self.done - first:final - first].astype(np.float32)
+        self.done = final
+        keep = max(0, (final * self.down // self.up - self.reach) // self.down * self.down)  # next segment's start
+        if keep > self._base:
+            self._buf, self._base = self._buf[keep - self._base:], keep
+        return out
+
+
 def _mel_energies(frames: np.ndarray, window: np.ndarray, frontend: FrontEnd) -> np.ndarray:
     """(frames, n_mels) float32 filterbank energies of (frames, L) float32 samples: one batched real FFT."""
     from scipy.fft import rfft

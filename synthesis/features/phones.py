@@ -2,91 +2,141 @@
 
 The paper's MFCCs carry the talker as much as the speech: a network of one talker's cepstra, driven by
 another voice, follows the lips worse than the sound's loudness does (``synthesis experiment voices``).
-A recogniser trained on many speakers abstracts the talker away. PocketSphinx ships one
-(``model/en-us/en-us``, with the phone language model ``en-us-phone.lm.bin`` for its allphone search), so
-nothing is downloaded. Its allphone search gives the best phone sequence with the phones' frames, at
-10 ms, on the MFCC frame grid; each frame becomes a one-hot vector over :data:`PHONES` (the corpus phone
-set, ``sil`` for silence and PocketSphinx's noise fillers). Taylor et al. (2017) drive the same sliding
-window with phones; here the phones are recognised, not given, so the window learns the recogniser's
-confusions too (/p b m/ look alike, so those cost the lips little).
+A recogniser trained on many speakers abstracts the talker away. PocketSphinx ships one (``en-us``), so
+nothing is downloaded; :mod:`synthesis.features.acoustic` scores its acoustic model frame by frame, and
+:class:`PosteriorFrontEnd` turns the scores into a **phonetic posteriorgram**: per 10 ms frame, on the MFCC
+frame grid, how likely each of :data:`PHONES` is (the corpus phone set, ``sil`` for silence and
+PocketSphinx's noise models), as Huang et al. (2020) drive a face with a recogniser's posteriors.
 
-PocketSphinx's allphone search has no lattice to take posteriors from, so the vector is the one-best
-phone's. Beside it goes the frame's **loudness**: its log energy (25 ms around the frame) in dB below a
+**Trained on what was said.** A network trained on one talker's posteriors learns that talker's
+confusions too (a synthetic voice's /ih/ heard as /eh/, say), and another voice is confused otherwise. So in
+training each frame's phones are ``said`` parts the phone the corpus's alignment (``phones.lab``) says was
+spoken, one-hot, as Taylor et al. (2017) train on phone labels, and the rest the posteriors heard; driven,
+the posteriors alone. Measured in docs/swdnn.md: trained on the posteriors alone, the demo talker's face
+follows GRID's voice at r 0.30; on the alignment alone 0.56; half and half 0.56, and its own voice better.
+
+Beside the phones goes the frame's **loudness**: its log energy (25 ms around the frame) in dB below a
 running peak, which starts at a voice's usual level (``START_PEAK_DB``), rises at once to any louder frame
 and falls ``PEAK_DECAY_DB`` a frame (never below ``MIN_PEAK_DB``), so that a voice's own level and the
 microphone's gain drop out after a word or two; divided by 10 and clipped at -4 (40 dB down: silence).
-The peak is causal, so the live page and ``predict`` agree. Streaming (:class:`StreamingPhones`) decodes as the sound comes and takes a frame's phone as
-final ``SETTLE_MS`` behind the newest sound; the model's look-ahead includes it.
+The peak and the cepstral mean are causal, so the live page (:class:`StreamingPosteriors`) and ``predict``
+give the same frames.
 """
 from __future__ import annotations
 
 import os
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from synthesis.corpus import PHONE_SET, SILENCES
+from synthesis.features import acoustic
 
-RATE = 16_000  # Hz: the acoustic model's rate
+RATE = acoustic.RATE  # Hz: the acoustic model's rate
 PHONES = tuple(sorted(PHONE_SET - set(SILENCES))) + ("sil",)
-SETTLE_MS = 100.0  # streaming: a frame's phone is taken as final this far behind the newest sound
 HOP = RATE // 100  # samples a frame, 10 ms
 HALF = RATE // 80  # samples each side of a frame's centre that its loudness covers (12.5 ms)
 PEAK_DECAY_DB = 0.02  # dB a frame (2 dB/s) the loudness's running peak falls by
 START_PEAK_DB = -30.0  # dBFS: the running peak before any sound, a speaking voice's usual level
 MIN_PEAK_DB = -50.0  # dBFS: the peak falls no lower, so that a long silence does not become loud
 FLOOR = -4.0  # the loudness feature's floor (40 dB below the peak)
+RESAMPLER_MS = 1.0  # what the streaming resampler holds back at 44.1 or 48 kHz: its filter's reach, 0.7 ms
 
 
 @dataclass(frozen=True)
-class PhoneFrontEnd:
-    """PocketSphinx allphone decoding into per-frame one-hot phones; stored in the model file."""
+class PosteriorFrontEnd:
+    """Phone posteriors a frame from PocketSphinx's acoustic model (:mod:`synthesis.features.acoustic`),
+    summed onto :data:`PHONES` (its silence and noise models onto ``sil``), and the loudness column."""
 
-    lw: float = 2.0  # the phone language model's weight (PocketSphinx's ``lw``)
-    frame_ms: float = 25.6  # PocketSphinx's analysis window, ms (its feat.params)
-    kind: str = "phones"
+    scale: float = 1.0  # the acoustic scale of the softmax
+    said: float = 0.5  # training: the weight of the alignment's phone against the posteriors heard
+    frame_ms: float = 1000 * acoustic.WINDOW / acoustic.RATE
+    kind: str = "ppg"
 
     def to_dict(self) -> dict:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "PhoneFrontEnd":
+    def from_dict(cls, d: dict) -> "PosteriorFrontEnd":
         return cls(**d)
 
     @property
     def dims(self) -> int:
-        """Columns a frame: one per phone, and the loudness."""
         return len(PHONES) + 1
 
-    def decoder(self):
-        import pocketsphinx
+    @property
+    def analysis_ms(self) -> float:
+        """Sound past a frame's time that its row needs: its window, the delta-deltas' frames ahead, and what
+        the streaming resampler to 16 kHz holds back (the live page sends 44.1 or 48 kHz)."""
+        return self.frame_ms + 10 * acoustic.CONTEXT + RESAMPLER_MS
 
-        path = os.path.join(pocketsphinx.get_model_path(), "en-us")
-        return pocketsphinx.Decoder(hmm=os.path.join(path, "en-us"), allphone=os.path.join(path, "en-us-phone.lm.bin"),
-                                    lm=None, lw=self.lw, samprate=RATE, bestpath=False, loglevel="FATAL")
+    def stream(self, rate: int) -> "StreamingPosteriors":
+        return StreamingPosteriors(rate, self)
+
+    def posteriors(self, c: np.ndarray) -> np.ndarray:
+        """(len(c) - 2 * CONTEXT, len(PHONES)) of mean-removed cepstra with CONTEXT frames more each end."""
+        scores = acoustic.shipped_model().phone_scores(acoustic.streams(c)) * self.scale
+        p = np.exp(scores - scores.max(1, keepdims=True))
+        return (p / p.sum(1, keepdims=True)) @ _phone_map()
 
     def features(self, audio: np.ndarray, rate: int, n_frames: int) -> np.ndarray:
-        """(n_frames, dims) float32 at 100 Hz of mono ``audio`` at ``rate`` Hz: one-hot phones, then loudness."""
+        """(n_frames, dims) float32 at 100 Hz of mono ``audio`` at ``rate`` Hz: posteriors, then loudness."""
         x = to_16k(audio, rate)
-        d = self.decoder()  # a fresh decoder: its cepstral mean would carry over from the last utterance
-        d.start_utt()
-        d.process_raw(pcm16(x), full_utt=True)
-        d.end_utt()
-        return np.concatenate([one_hot(d.seg(), n_frames), Loudness().frames(x, 0, n_frames)[:, None]], axis=1)
+        c = acoustic.CausalMean().remove(acoustic.cepstra(x))
+        k = acoustic.CONTEXT
+        p = self.posteriors(np.concatenate([np.repeat(c[:1], k, 0), c, np.repeat(c[-1:], k, 0)]))
+        return np.concatenate([_fit(p, n_frames), Loudness().frames(x, 0, n_frames)[:, None]], axis=1).astype(np.float32)
+
+    def training_frames(self, audio: np.ndarray, rate: int, n_frames: int, phones) -> np.ndarray:
+        """:meth:`features` with the phones ``said`` parts those of the alignment ``phones`` (``Phone``s)."""
+        x = self.features(audio, rate, n_frames)
+        x[:, :-1] = self.said * aligned(phones, n_frames) + (1 - self.said) * x[:, :-1]
+        return x
+
+
+@lru_cache(maxsize=1)
+def _phone_map() -> np.ndarray:
+    """(the acoustic model's phones, len(PHONES)): which of ours each of its phones is."""
+    names = acoustic.shipped_model().phones
+    m = np.zeros((len(names), len(PHONES)))
+    for i, name in enumerate(names):
+        m[i, _index(name)] = 1
+    return m
+
+
+def _fit(p: np.ndarray, n_frames: int) -> np.ndarray:
+    """Rows ``0 .. n_frames``: those past the sound's last whole window are silence."""
+    out = np.zeros((n_frames, len(PHONES)))
+    out[:, PHONES.index("sil")] = 1
+    out[:min(n_frames, len(p))] = p[:n_frames]
+    return out
+
+
+def _index(word: str) -> int:
+    w = word.lower()
+    return PHONES.index(w) if w in PHONES else PHONES.index("sil")
+
+
+def aligned(phones, n_frames: int) -> np.ndarray:
+    """(n_frames, len(PHONES)) one-hot of an alignment's phones at 100 Hz; frames it does not cover are ``sil``."""
+    out = np.zeros((n_frames, len(PHONES)), np.float32)
+    out[:, PHONES.index("sil")] = 1
+    for ph in phones:
+        a, b = max(0, int(round(ph.start * 100))), min(n_frames, int(round(ph.end * 100)))
+        if b > a:
+            out[a:b] = 0
+            out[a:b, _index(ph.label)] = 1
+    return out
 
 
 def to_16k(audio: np.ndarray, rate: int) -> np.ndarray:
-    """Mono float audio at the acoustic model's rate (soxr, as :class:`StreamingPhones` resamples)."""
-    import soxr
+    """Mono float audio at the acoustic model's rate (:func:`synthesis.features.mfcc.resample`, whose
+    :class:`~synthesis.features.mfcc.StreamingResampler` :class:`StreamingPosteriors` uses)."""
+    from synthesis.features.mfcc import resample
 
-    x = np.asarray(audio, np.float32).reshape(-1)
-    return x if rate == RATE else soxr.resample(x, int(rate), RATE).astype(np.float32)
-
-
-def pcm16(x: np.ndarray) -> bytes:
-    """16-bit PCM of float audio in [-1, 1]."""
-    return (np.clip(x, -1, 1) * 32767).astype("<i2").tobytes()
+    return resample(np.asarray(audio, np.float32).reshape(-1), int(rate), RATE)
 
 
 def energy_db(x: np.ndarray, centres: np.ndarray, half: int) -> np.ndarray:
@@ -113,83 +163,77 @@ class Loudness:
         return out
 
 
-def _index(word: str) -> int:
-    w = word.lower()
-    return PHONES.index(w) if w in PHONES else PHONES.index("sil")
+class StreamingPosteriors:
+    """:class:`PosteriorFrontEnd`'s frames of sound arriving in chunks, equal to the offline frames: frame ``i``
+    is returned once the sound covers the window of frame ``i + CONTEXT``; :meth:`finish` gives the rest."""
 
-
-def one_hot(segments, n_frames: int) -> np.ndarray:
-    """(n_frames, len(PHONES)) from PocketSphinx segments (``word``, ``start_frame``, ``end_frame``); frames
-    no segment covers are ``sil``."""
-    out = np.zeros((n_frames, len(PHONES)), np.float32)
-    covered = np.zeros(n_frames, bool)
-    for s in segments or []:
-        a, b = max(0, s.start_frame), min(n_frames, s.end_frame + 1)
-        if b > a:
-            out[a:b, _index(s.word)] = 1
-            covered[a:b] = True
-    out[~covered, PHONES.index("sil")] = 1
-    return out
-
-
-class StreamingPhones:
-    """Input frames of sound arriving in chunks, as :class:`synthesis.models.swdnn.StreamingMFCC` gives
-    cepstra: frame ``i`` is returned once the sound reaches ``SETTLE_MS`` past its window, its phone then
-    taken from the decoder's best path so far; :meth:`finish` gives the rest from the final path."""
-
-    def __init__(self, rate: int, frontend: PhoneFrontEnd):
-        import soxr
+    def __init__(self, rate: int, frontend: PosteriorFrontEnd):
+        from synthesis.features.mfcc import StreamingResampler
 
         self.rate, self.fe = int(rate), frontend
-        self._decoder = frontend.decoder()
-        self._decoder.start_utt()
-        self._resampler = None if self.rate == RATE else soxr.ResampleStream(self.rate, RATE, 1, dtype="float32")
-        self._loudness = Loudness()
-        self._x = np.empty(0, np.float32)  # 16 kHz audio from sample _base on: what later loudness windows need
+        self._resampler = StreamingResampler(self.rate, RATE)
+        self._mean, self._loudness = acoustic.CausalMean(), Loudness()
+        self._x = np.empty(0, np.float32)  # 16 kHz audio from sample _base on
         self._base = 0
+        self._c = np.empty((0, acoustic.N_CEPS))  # mean-removed cepstra from frame emitted - CONTEXT on
+        self.computed = 0  # cepstral frames so far
         self.received = 0  # input samples so far
         self.emitted = 0  # frames returned so far
 
-    def _decode(self, samples: np.ndarray, *, last: bool) -> None:
+    def _take(self, samples: np.ndarray, *, last: bool) -> None:
         x = np.asarray(samples, np.float32).reshape(-1)
         self.received += len(x)
-        if self._resampler is not None:
-            x = self._resampler.resample_chunk(x, last=last).astype(np.float32)
-        if len(x):
-            self._decoder.process_raw(pcm16(x), full_utt=False)
-            self._x = np.concatenate([self._x, x])
+        x = self._resampler.push(x, last=last)
+        self._x = np.concatenate([self._x, x])
+        end = self._base + len(self._x)
+        whole = (end - acoustic.WINDOW) // acoustic.HOP + 1 if end >= acoustic.WINDOW else 0
+        upto = max(whole, acoustic.n_frames(end)) if last else whole
+        if upto > self.computed:
+            c = self._mean.remove(acoustic.cepstra(self._x, self.computed, upto, base=self._base))
+            if self.computed == 0:
+                c = np.concatenate([np.repeat(c[:1], acoustic.CONTEXT, 0), c])
+            self._c = np.concatenate([self._c, c])
+            self.computed = upto
 
-    def _frames(self, segments, upto: int) -> np.ndarray:
-        phones = one_hot(segments, upto)[self.emitted:]
+    def _frames(self, upto: int, n_rows: int) -> np.ndarray:
+        """Rows ``emitted .. upto`` of the output, of which the first ``n_rows`` have cepstra and context."""
+        k = acoustic.CONTEXT
+        p = self.fe.posteriors(self._c[:n_rows + 2 * k]) if n_rows > 0 else np.empty((0, len(PHONES)))
+        rows = np.zeros((upto - self.emitted, len(PHONES)))
+        rows[:, PHONES.index("sil")] = 1
+        rows[:len(p)] = p
         loud = self._loudness.frames(self._x, self._base, upto, self.emitted)
+        self._c = self._c[max(0, n_rows):]
         self.emitted = upto
-        keep = max(0, upto * HOP - HALF - self._base)  # samples no later frame's window reaches back to
+        keep = max(0, min(upto * HOP - HALF, (self.computed - k) * HOP - 1) - self._base)  # samples still needed
         self._x, self._base = self._x[keep:], self._base + keep
-        return np.concatenate([phones, loud[:, None]], axis=1)
+        return np.concatenate([rows, loud[:, None]], axis=1).astype(np.float32)
 
     def push(self, samples: np.ndarray) -> np.ndarray:
         """Next chunk, (n,) mono; returns the frames now final, (m, dims)."""
-        self._decode(samples, last=False)
-        ready = int(np.floor((self.received / self.rate * 1000 - self.fe.frame_ms - SETTLE_MS) / 10)) + 1
+        self._take(samples, last=False)
+        ready = self.computed - acoustic.CONTEXT
         if ready <= self.emitted:
             return np.empty((0, self.fe.dims), np.float32)
-        return self._frames(self._decoder.seg(), ready)
+        return self._frames(ready, ready - self.emitted)
 
     def finish(self) -> np.ndarray:
-        """The remaining frames, up to ``n_mfcc_frames(duration)``, from the final best path."""
+        """The remaining frames, up to ``n_mfcc_frames(duration)``."""
         from synthesis.features.mfcc import n_mfcc_frames
 
-        self._decode(np.empty(0, np.float32), last=True)
-        self._decoder.end_utt()
+        self._take(np.empty(0, np.float32), last=True)
         total = n_mfcc_frames(self.received / self.rate)
+        have = self.computed - self.emitted
+        if have > 0:
+            self._c = np.concatenate([self._c, np.repeat(self._c[-1:], acoustic.CONTEXT, 0)])
         if total <= self.emitted:
             return np.empty((0, self.fe.dims), np.float32)
-        return self._frames(self._decoder.seg(), total)
+        return self._frames(total, min(have, total - self.emitted))
 
 
 # --------------------------------------------------------------------------------------------- corpus
-FILE = "heard_phones.npy"  # per utterance: (n_mfcc_frames, len(PHONES)) float32, the front end's frames
-MANIFEST = "heard_phones.json"  # at the corpus root: the front end they were made with
+FILE = "any_voice.npy"  # per utterance: (n_mfcc_frames, dims) float32, the training inputs
+MANIFEST = "any_voice.json"  # at the corpus root: the front end they were made with
 
 _WORKER: dict = {}
 
@@ -198,7 +242,7 @@ def _init_worker(root: str, frontend: dict) -> None:
     from synthesis.corpus import Corpus
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    _WORKER.update(corpus=Corpus(root), fe=PhoneFrontEnd.from_dict(frontend))
+    _WORKER.update(corpus=Corpus(root), fe=PosteriorFrontEnd.from_dict(frontend))
 
 
 def _one(utt: str) -> str:
@@ -207,17 +251,17 @@ def _one(utt: str) -> str:
 
     c, fe = _WORKER["corpus"], _WORKER["fe"]
     audio, rate = c.audio(utt)
-    x = fe.features(mono(audio), rate, n_mfcc_frames(len(audio) / rate))
+    x = fe.training_frames(mono(audio), rate, n_mfcc_frames(len(audio) / rate), c.phones(utt))
     with atomic_path(c.path(utt, FILE), suffix=".npy") as tmp:
         with open(tmp, "wb") as f:
             np.save(f, x)
     return utt
 
 
-def corpus_phone_frames(corpus, frontend: PhoneFrontEnd, *, splits=("train", "val"), workers: int = 2,
-                        progress: bool = True) -> None:
-    """Write :data:`FILE` for every utterance of ``splits`` that lacks one (all again if the front end
-    changed), with a progress bar; an interrupted run resumes."""
+def corpus_training_frames(corpus, frontend: PosteriorFrontEnd, *, splits=("train", "val"), workers: int = 2,
+                           progress: bool = True) -> None:
+    """Write :data:`FILE` for every utterance of ``splits`` that lacks one (all again, the old ones removed
+    first, if the front end changed), with a progress bar; an interrupted run resumes."""
     import json
     import sys
 
@@ -228,13 +272,15 @@ def corpus_phone_frames(corpus, frontend: PhoneFrontEnd, *, splits=("train", "va
 
     manifest = corpus.root / MANIFEST
     settings = frontend.to_dict()
-    same = manifest.is_file() and json.loads(manifest.read_text()) == settings
     utts = [u for split in splits for u in corpus.ids(split)]
-    todo = [u for u in utts if not (same and corpus.path(u, FILE).is_file())]
-    with atomic_path(manifest) as tmp:
-        Path(tmp).write_text(json.dumps(settings))
-    bar = tqdm(total=len(utts), initial=len(utts) - len(todo), unit="utt", desc="phones heard", disable=not progress,
-               file=sys.stderr)
+    if not (manifest.is_file() and json.loads(manifest.read_text()) == settings):
+        for u in corpus.ids():
+            corpus.path(u, FILE).unlink(missing_ok=True)
+        with atomic_path(manifest) as tmp:
+            Path(tmp).write_text(json.dumps(settings))
+    todo = [u for u in utts if not corpus.path(u, FILE).is_file()]
+    bar = tqdm(total=len(utts), initial=len(utts) - len(todo), unit="utt", desc="any-voice inputs",
+               disable=not progress, file=sys.stderr)
     try:
         with worker_results(_one, todo, workers=max(1, workers), initializer=_init_worker,
                             initargs=(str(corpus.root), settings)) as results:

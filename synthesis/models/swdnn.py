@@ -23,7 +23,7 @@ from swdnn.windows import Recording, speech_frames
 
 from synthesis.corpus import Corpus, CorpusError, speech_span
 from synthesis.media import frame_count, mono
-from synthesis.features.phones import FILE as PHONES_FILE, SETTLE_MS, PhoneFrontEnd, StreamingPhones, corpus_phone_frames
+from synthesis.features.phones import FILE as ANY_VOICE_FILE, PosteriorFrontEnd, corpus_training_frames
 from synthesis.models.rest import CHUNK_S, StreamingGate, corpus_rest, rest_outside_speech
 
 KIND = "swdnn"
@@ -38,7 +38,7 @@ class SWDNNError(ValueError):
 # ------------------------------------------------------------------------------------------ corpus
 def corpus_recordings(corpus: Corpus, split: str, *, n_mfcc: int, inputs: str = "mfcc.npy") -> list[Recording]:
     """The utterances of one split as :class:`swdnn.windows.Recording` (the first ``n_mfcc`` columns of the
-    100 Hz ``inputs``: the cepstra, or the any-voice model's :data:`synthesis.features.phones.FILE`; AAM
+    100 Hz ``inputs``: the cepstra, or the any-voice model's training phones, :data:`synthesis.features.phones.FILE`; AAM
     parameters at video rate; the speech frames from ``phones.lab``)."""
     recs = []
     for utt in corpus.ids(split):
@@ -72,7 +72,7 @@ class SWDNNModel:
         self.config = config or SWDNNConfig()
         self.train_config = train_config or TrainConfig()
         self.frontend = frontend  # audio_features.FrontEnd; the corpus's when None
-        # features.phones.PhoneFrontEnd: the any-voice model's inputs, heard phones; None: the paper's MFCCs
+        # features.phones.PosteriorFrontEnd: the any-voice model's inputs, phone posteriors; None: the paper's MFCCs
         self.phones = phones
         self.device = device
         self.fps = self.config.fps
@@ -91,8 +91,8 @@ class SWDNNModel:
         self.aam_hash = aam_hash(corpus.aam_path)
         inputs = "mfcc.npy"
         if self.phones is not None:
-            corpus_phone_frames(corpus, self.phones, progress=progress is not None)
-            inputs = PHONES_FILE
+            corpus_training_frames(corpus, self.phones, progress=progress is not None)
+            inputs = ANY_VOICE_FILE
         train = corpus_recordings(corpus, "train", n_mfcc=self.config.n_mfcc, inputs=inputs)
         val = corpus_recordings(corpus, "val", n_mfcc=self.config.n_mfcc, inputs=inputs)
         if not train:
@@ -109,7 +109,7 @@ class SWDNNModel:
         return self
 
     def features(self, audio: np.ndarray, rate: int) -> tuple[np.ndarray, int]:
-        """(input frames at 100 Hz (n, n_mfcc) raw: MFCCs, or heard phones; video frames) of an audio array,
+        """(input frames at 100 Hz (n, n_mfcc) raw: MFCCs, or phone posteriors; video frames) of an audio array,
         refusing audio too short."""
         from synthesis.features.mfcc import mfcc, n_mfcc_frames
 
@@ -184,11 +184,12 @@ class SWDNNModel:
 
         state = read_model_state(path, kind=KIND, file_format=FILE_FORMAT)
         inputs = dict(state.get("inputs") or {"kind": "mfcc"})  # files from before any voice: the paper's MFCCs
-        if inputs.get("kind") not in ("mfcc", "phones"):
-            raise SWDNNError(f"{path}: inputs of kind {inputs.get('kind')!r}; this version knows 'mfcc' and 'phones'")
+        if inputs.get("kind") not in ("mfcc", PosteriorFrontEnd.kind):
+            raise SWDNNError(f"{path}: inputs of kind {inputs.get('kind')!r}; this version knows 'mfcc' and "
+                             f"{PosteriorFrontEnd.kind!r} (retrain it with `train swdnn --any-voice`)")
         model = cls(SWDNNConfig(**state["config"]), TrainConfig(**state["train_config"]),
                     frontend=FrontEnd.from_dict(state["frontend"]),
-                    phones=PhoneFrontEnd.from_dict(inputs) if inputs["kind"] == "phones" else None)
+                    phones=None if inputs["kind"] == "mfcc" else PosteriorFrontEnd.from_dict(inputs))
         model.net_ = SWDNN(model.config)
         model.net_.load_state_dict(state["state"])
         model.net_.eval()
@@ -202,9 +203,9 @@ class SWDNNModel:
 
 
 def input_analysis_ms(frontend, phones=None) -> float:
-    """Sound past an input frame's time that the frame needs, ms: half an MFCC analysis window, or for heard
-    phones PocketSphinx's whole window and the streaming decoder's settling time."""
-    return frontend.frame_ms / 2 if phones is None else phones.frame_ms + SETTLE_MS
+    """Sound past an input frame's time that the frame needs, ms: half an MFCC analysis window, or for phone
+    posteriors the acoustic model's whole window and the frames its delta-deltas look ahead."""
+    return frontend.frame_ms / 2 if phones is None else phones.analysis_ms
 
 
 # ----------------------------------------------------------------------------------------- streaming
@@ -284,8 +285,8 @@ class AudioStream:
 
     def __init__(self, model: SWDNNModel, rate: int, *, z_scored: bool = False):
         self.model, self.rate = model, int(rate)
-        # the inputs as they become final: cepstra, or the any-voice model's heard phones
-        self.mfcc = StreamingMFCC(rate, model.frontend) if model.phones is None else StreamingPhones(rate, model.phones)
+        # the inputs as they become final: cepstra, or the any-voice model's phone posteriors
+        self.mfcc = StreamingMFCC(rate, model.frontend) if model.phones is None else model.phones.stream(rate)
         self.predictor = StreamingPredictor(model.net_, model.normaliser_, z_scored=z_scored)
         # raw frames rest outside speech as predict's do; z-scored ones (for benches) are the network's own
         self.gate = None if z_scored or model.rest_ is None else StreamingGate(
@@ -363,11 +364,11 @@ def cmd_train(args) -> int:
 
     corpus = Corpus(args.corpus)
     frontend = corpus_frontend(corpus)
-    phones = PhoneFrontEnd() if getattr(args, "any_voice", False) else None
+    phones = PosteriorFrontEnd() if getattr(args, "any_voice", False) else None
     target = getattr(args, "lookahead_ms", None)
     if target is None and phones is not None:
-        # heard phones settle later than cepstra: the audio window moves into the past by as much, so that the
-        # look-ahead stays the paper's SW-DNN's at the same windows
+        # phone posteriors need more sound past their frame than cepstra: the audio window moves into the past by
+        # as much, so that the look-ahead stays the paper's SW-DNN's at the same windows
         target = round(lookahead_ms(audio_window=args.audio_window, visual_window=args.visual_window, fps=corpus.fps)
                        + input_analysis_ms(frontend))
     shift, visual_shift = 0, 0
@@ -396,7 +397,8 @@ def cmd_train(args) -> int:
     if visual_shift:
         centred += f"; the visual window {visual_shift} frame(s) ahead of its frame"
     look = SWDNNModel(config, frontend=frontend, phones=phones).lookahead_ms
-    inputs = f"{config.n_mfcc} MFCCs" if phones is None else f"any voice: {phones.dims} phones heard by PocketSphinx"
+    inputs = (f"{config.n_mfcc} MFCCs" if phones is None else
+              f"any voice: {phones.dims - 1} phone posteriors from PocketSphinx's acoustic model and the loudness")
     print(f"SW-DNN: audio window {config.audio_window} frames (~{10 * config.audio_window + 20} ms, {centred}; "
           f"look-ahead {look:.1f} ms), visual "
           f"window {config.visual_window} frames ({1000 * config.visual_window / corpus.fps:.0f} ms), "
