@@ -98,7 +98,7 @@ def cepstra(x: np.ndarray, first: int = 0, upto: int | None = None, *, base: int
     if upto <= first:
         return np.empty((0, N_CEPS))
     starts = np.arange(first, upto) * HOP - base
-    if starts[0] < 0 and first * HOP > 0:
+    if first > 0 and starts[0] < 1:  # its pre-emphasis needs the sample before its window
         raise ValueError(f"frame {first} needs sample {first * HOP - 1}, but the audio starts at {base}")
     padded = np.concatenate([[0.0], s, np.zeros(WINDOW)])  # padded[j + 1] = s[j]; s[-1] = 0 for frame 0
     idx = starts[:, None] + np.arange(WINDOW)[None, :] + 1

@@ -39,11 +39,11 @@ class VoiceProbe:
     """
 
     def __init__(self, rate: int):
-        import soxr
+        from synthesis.features.mfcc import StreamingResampler
 
         self._model = load_model()
         self.rate = int(rate)
-        self._resampler = None if self.rate == RATE else soxr.ResampleStream(self.rate, RATE, 1, dtype="float32")
+        self._resampler = StreamingResampler(self.rate, RATE)
         self._buf = np.empty(0, np.float32)  # 16 kHz samples not yet in a chunk
         self._speaking = False
         self.flags: list[bool] = []  # per chunk so far
@@ -53,9 +53,7 @@ class VoiceProbe:
         is padded with silence, as Silero does)."""
         import torch
 
-        x = np.asarray(samples, np.float32).reshape(-1)
-        if self._resampler is not None:
-            x = self._resampler.resample_chunk(x, last=last)
+        x = self._resampler.push(np.asarray(samples, np.float32).reshape(-1), last=last)
         self._buf = np.concatenate([self._buf, x.astype(np.float32)])
         n = len(self._buf) // CHUNK
         if last and len(self._buf) % CHUNK:

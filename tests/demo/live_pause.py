@@ -3,9 +3,10 @@ between 1.5 s pauses, the page's face captured every 100 ms with the mouth it dr
 
     python tests/demo/live_pause.py CORPUS MODEL SOUND OUT
 
-SOUND: any recording (a GRID clip, say). OUT gets live-speech.png (the widest mouth), live-pause.png (the
-middle of the pause after the speech) and live-pause.json (the page's own log: per frame its mouth, px,
-and latency). Not a test: a page of code on the project's API, run from the repository root.
+SOUND: any recording (a GRID clip, say). OUT gets live-speech.png (the widest mouth), live-closed.png (the
+narrowest mouth between the first and the last loud frame of the sound: a /b p m/ where the model has it),
+live-pause.png (the middle of the pause after the speech) and live-pause.json (the page's own log: per
+frame its mouth, px, and latency). Not a test: a page of code on the project's API, run from the repository root.
 """
 from __future__ import annotations
 
@@ -52,6 +53,16 @@ def main(corpus_dir: str, model: str, sound: str, out: str) -> None:
     pause_mid = PAUSE_S + len(x) / rate + PAUSE_S / 2
     speech = max(timed, key=lambda s: s[0]["mouth"])
     quiet = min(timed, key=lambda s: abs(in_file(s[0]) - pause_mid))
+    loud = [in_file(f) for f in log if f.get("level_db", -120) > -45]
+    inside = [s for s in timed if loud and min(loud) + 0.1 < in_file(s[0]) < max(loud) - 0.1]
+    closed = min(inside, key=lambda s: s[0]["mouth"]) if inside else None
+    if closed is not None:
+        (out / "live-closed.png").write_bytes(closed[1])
+        print(f"narrowest mouth in the speech {closed[0]['mouth']:.1f} px at {in_file(closed[0]) - PAUSE_S:.2f} s of "
+              f"the recording")
+    print(f"widest mouth at {in_file(speech[0]) - PAUSE_S:.2f} s of the recording")
+    latency = np.array([f["latency_ms"] for f in log])
+    print(f"latency p50 {np.percentile(latency, 50):.0f} ms, p95 {np.percentile(latency, 95):.0f} ms")
     (out / "live-speech.png").write_bytes(speech[1])
     (out / "live-pause.png").write_bytes(quiet[1])
     (out / "live-pause.json").write_text(json.dumps(log))
