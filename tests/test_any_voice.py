@@ -44,7 +44,8 @@ def any_voice(tiny_features, tmp_path_factory):
 def test_the_posteriors_hear_phones_in_speech_and_silence_around_it():
     audio, rate = grid_speech()
     x = PosteriorFrontEnd().features(audio, rate, 298)
-    assert x.shape == (298, len(PHONES) + 1) and x.dtype == np.float32 and np.allclose(x[:, :-1].sum(1), 1, atol=1e-5)
+    assert x.shape == (298, len(PHONES) + 1) and x.dtype == np.float32
+    assert np.allclose(x[:, :-1].sum(1), 1, atol=1e-5)
     heard, sil = np.array(PHONES)[x[:, :-1].argmax(1)], x[:, PHONES.index("sil")]
     # bbaf2n, "bin blue at f two now": GRID's alignment has the speech from 0.95 s to 2.12 s; before it the
     # room's quiet is silence, a breath or a closure, in it the phones of the words
@@ -210,6 +211,7 @@ def test_the_live_page_with_an_any_voice_model_follows_a_real_voice_and_rests_in
     assert np.ptp(mouth[words]) > 2 and np.std(mouth[words]) > 5 * max(np.std(mouth[pauses]), 0.05)
     assert stats["lookahead_ms"] == pytest.approx(load_model(path).lookahead_ms, abs=0.1)
     assert stats["lookahead_ms"] <= PAPER_LOOKAHEAD_MS + 0.5
-    print(f"mouth in the words {np.ptp(mouth[words]):.1f} px, in the pauses {np.ptp(mouth[pauses]):.2f} px; latency p50 "
-          f"{stats['latency_ms_p50']:.0f} ms, p95 {stats['latency_ms_p95']:.0f} ms, look-ahead {stats['lookahead_ms']} ms")
+    print(f"mouth in the words {np.ptp(mouth[words]):.1f} px, in the pauses {np.ptp(mouth[pauses]):.2f} px; "
+          f"latency p50 {stats['latency_ms_p50']:.0f} ms, p95 {stats['latency_ms_p95']:.0f} ms, "
+          f"look-ahead {stats['lookahead_ms']} ms")
     assert stats["latency_reports"] > 0 and stats["latency_ms_p95"] <= stats["lookahead_ms"] + 60

@@ -87,7 +87,8 @@ class PosteriorFrontEnd:
         c = acoustic.CausalMean().remove(acoustic.cepstra(x))
         k = acoustic.CONTEXT
         p = self.posteriors(np.concatenate([np.repeat(c[:1], k, 0), c, np.repeat(c[-1:], k, 0)]))
-        return np.concatenate([_fit(p, n_frames), Loudness().frames(x, 0, n_frames)[:, None]], axis=1).astype(np.float32)
+        loud = Loudness().frames(x, 0, n_frames)[:, None]
+        return np.concatenate([_fit(p, n_frames), loud], axis=1).astype(np.float32)
 
     def training_frames(self, audio: np.ndarray, rate: int, n_frames: int, phones) -> np.ndarray:
         """:meth:`features` with the phones ``said`` parts those of the alignment ``phones`` (``Phone``s)."""

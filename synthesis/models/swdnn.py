@@ -38,8 +38,9 @@ class SWDNNError(ValueError):
 # ------------------------------------------------------------------------------------------ corpus
 def corpus_recordings(corpus: Corpus, split: str, *, n_mfcc: int, inputs: str = "mfcc.npy") -> list[Recording]:
     """The utterances of one split as :class:`swdnn.windows.Recording` (the first ``n_mfcc`` columns of the
-    100 Hz ``inputs``: the cepstra, or the any-voice model's training phones, :data:`synthesis.features.phones.FILE`; AAM
-    parameters at video rate; the speech frames from ``phones.lab``)."""
+    100 Hz ``inputs``: the cepstra, or the any-voice model's training phones,
+    :data:`synthesis.features.phones.FILE`; AAM parameters at video rate; the speech frames from
+    ``phones.lab``)."""
     recs = []
     for utt in corpus.ids(split):
         for name in (inputs, "visual.npy", "phones.lab"):
