@@ -8,8 +8,8 @@ nothing is downloaded; :mod:`synthesis.features.acoustic` scores its acoustic mo
 frame grid, how likely each of :data:`PHONES` is (the corpus phone set, ``sil`` for silence and
 PocketSphinx's noise models), as Huang et al. (2020) drive a face with a recogniser's posteriors.
 
-**Trained on what was said.** A network trained on one talker's posteriors learns that talker's
-confusions too (a synthetic voice's /ih/ heard as /eh/, say), and another voice is confused otherwise. So in
+**Trained on what was said.** A network trained on one talker's posteriors learns the recogniser's
+errors on that voice too, and another voice is misheard otherwise. So in
 training each frame's phones are ``said`` parts the phone the corpus's alignment (``phones.lab``) says was
 spoken, one-hot, as Taylor et al. (2017) train on phone labels, and the rest the posteriors heard; driven,
 the posteriors alone. Measured in docs/swdnn.md: trained on the posteriors alone, the demo talker's face

@@ -1,10 +1,11 @@
 """The live page's face in a pause and in speech, looked at: a recording played into the fake microphone
 between 1.5 s pauses, the page's face captured every 100 ms with the mouth it drew.
 
-    python tests/demo/live_pause.py CORPUS MODEL SOUND OUT
+    python tests/demo/live_pause.py CORPUS MODEL SOUND OUT [START:END]
 
 SOUND: any recording (a GRID clip, say). OUT gets live-speech.png (the widest mouth), live-closed.png (the
-narrowest mouth between the first and the last loud frame of the sound: a /b p m/ where the model has it),
+narrowest mouth within START to END s of the recording, its words, by default between its first and last
+loud frame: a /b p m/ where the model has it),
 live-pause.png (the middle of the pause after the speech) and live-pause.json (the page's own log: per
 frame its mouth, px, and latency). Not a test: a page of code on the project's API, run from the repository root.
 """
@@ -25,7 +26,7 @@ from live_helpers import live_page_with_sound  # noqa: E402
 PAUSE_S = 1.5
 
 
-def main(corpus_dir: str, model: str, sound: str, out: str) -> None:
+def main(corpus_dir: str, model: str, sound: str, out: str, span: str | None = None) -> None:
     from synthesis.media import mono, read_audio, write_wav
 
     out = Path(out)
@@ -53,8 +54,9 @@ def main(corpus_dir: str, model: str, sound: str, out: str) -> None:
     pause_mid = PAUSE_S + len(x) / rate + PAUSE_S / 2
     speech = max(timed, key=lambda s: s[0]["mouth"])
     quiet = min(timed, key=lambda s: abs(in_file(s[0]) - pause_mid))
-    loud = [in_file(f) for f in log if f.get("level_db", -120) > -45]
-    inside = [s for s in timed if loud and min(loud) + 0.1 < in_file(s[0]) < max(loud) - 0.1]
+    loud = [in_file(f) - PAUSE_S for f in log if f.get("level_db", -120) > -45]
+    start, end = map(float, span.split(":")) if span else (min(loud, default=0) + 0.1, max(loud, default=0) - 0.1)
+    inside = [s for s in timed if start <= in_file(s[0]) - PAUSE_S <= end]
     closed = min(inside, key=lambda s: s[0]["mouth"]) if inside else None
     if closed is not None:
         (out / "live-closed.png").write_bytes(closed[1])
@@ -73,4 +75,4 @@ def main(corpus_dir: str, model: str, sound: str, out: str) -> None:
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:5])
+    main(*sys.argv[1:6])
