@@ -32,8 +32,9 @@ class SWDNNConfig:
     mfcc_rate: int = MFCC_RATE  # MFCC frames per second (10 ms hop)
     audio_shift: int = 0  # MFCC frames the audio window lies in the past of centred (a shorter look-ahead)
     visual_shift: int = 0  # video frames the visual window lies in the future of centred, at most its half
-    # inputs are z-scored with their training std, floored here: 1 for one-hot inputs (heard phones), which are
-    # then only centred, so that a phone the training never heard cannot reach the network a million strong
+    # inputs are z-scored with their training std, floored here: 1 for phone posteriors (the any-voice inputs),
+    # which are then only centred, so that a phone the training never heard cannot reach the network a million
+    # strong
     input_std_floor: float = 1e-6
 
     def __post_init__(self):

@@ -180,6 +180,11 @@ def _resampling_filter(up: int, down: int) -> np.ndarray:
     return firwin(2 * 10 * max_rate + 1, 1.0 / max_rate, window=("kaiser", 5.0)).astype(np.float32)
 
 
+def _reach(h: np.ndarray, up: int) -> int:
+    """Input samples the resampling filter ``h`` sees each side of an output sample's centre."""
+    return len(h) // (2 * up) + 2
+
+
 def resample(samples: np.ndarray, rate: int, target: int, *, workers: int = 1) -> np.ndarray:
     """Polyphase resampling of mono float32 ``samples`` (n,) from ``rate`` to ``target`` Hz (scipy, Kaiser window).
 
@@ -199,7 +204,7 @@ def resample(samples: np.ndarray, rate: int, target: int, *, workers: int = 1) -
     piece = -(-periods // max(1, workers)) if len(samples) > 1 << 16 else periods  # in filter periods
     if workers <= 1 or piece >= periods:
         return resample_poly(samples, up, down, window=h).astype(np.float32)
-    reach = len(h) // (2 * up) + 2  # input samples the filter sees each side of an output sample's centre
+    reach = _reach(h, up)
     margin = -(-reach // down) * down  # rounded up to whole periods, so each piece starts on the period
 
     def one(k: int) -> np.ndarray:
@@ -222,7 +227,7 @@ class StreamingResampler:
         g = gcd(int(rate), int(target))
         self.up, self.down = int(target) // g, int(rate) // g
         self._h = None if self.up == self.down else _resampling_filter(self.up, self.down)
-        self.reach = 0 if self._h is None else len(self._h) // (2 * self.up) + 2  # input samples each side
+        self.reach = 0 if self._h is None else _reach(self._h, self.up)
         self._buf = np.empty(0, np.float32)
         self._base = 0  # input index of _buf[0], a multiple of ``down``
         self.received = 0

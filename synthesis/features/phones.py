@@ -108,7 +108,7 @@ def _phone_map() -> np.ndarray:
 
 
 def _fit(p: np.ndarray, n_frames: int) -> np.ndarray:
-    """Rows ``0 .. n_frames``: those past the sound's last whole window are silence."""
+    """``n_frames`` rows of posteriors ``p``: those past its last row (the sound's last window) are silence."""
     out = np.zeros((n_frames, len(PHONES)))
     out[:, PHONES.index("sil")] = 1
     out[:min(n_frames, len(p))] = p[:n_frames]
@@ -187,8 +187,8 @@ class StreamingPosteriors:
         x = self._resampler.push(x, last=last)
         self._x = np.concatenate([self._x, x])
         end = self._base + len(self._x)
-        whole = (end - acoustic.WINDOW) // acoustic.HOP + 1 if end >= acoustic.WINDOW else 0
-        upto = max(whole, acoustic.n_frames(end)) if last else whole
+        # the windows the sound fills; at its end, as many frames as the whole sound gives offline
+        upto = acoustic.n_frames(end) if last else max(0, (end - acoustic.WINDOW) // acoustic.HOP + 1)
         if upto > self.computed:
             c = self._mean.remove(acoustic.cepstra(self._x, self.computed, upto, base=self._base))
             if self.computed == 0:
@@ -200,9 +200,7 @@ class StreamingPosteriors:
         """Rows ``emitted .. upto`` of the output, of which the first ``n_rows`` have cepstra and context."""
         k = acoustic.CONTEXT
         p = self.fe.posteriors(self._c[:n_rows + 2 * k]) if n_rows > 0 else np.empty((0, len(PHONES)))
-        rows = np.zeros((upto - self.emitted, len(PHONES)))
-        rows[:, PHONES.index("sil")] = 1
-        rows[:len(p)] = p
+        rows = _fit(p, upto - self.emitted)
         loud = self._loudness.frames(self._x, self._base, upto, self.emitted)
         self._c = self._c[max(0, n_rows):]
         self.emitted = upto
