@@ -19,7 +19,9 @@ small and in documented files, so this module reads them and scores each 10 ms f
   is their softmax, the phones equally likely beforehand, at ``scale`` (an acoustic scale below 1 softens
   the near-certain posteriors of 39-dimensional Gaussians).
 
-The model is read once a process (about 0.1 s) and scores a second of sound in about 0.1 s here.
+The model is read once a process (about 0.1 s). It scores in float32: the posteriors move by under 1e-5
+against float64, and a second of sound costs 0.03 s of CPU here in one piece, 0.16 s streamed in 20 ms chunks
+(``python -m synthesis bench live`` with an any-voice model).
 """
 from __future__ import annotations
 
@@ -156,28 +158,35 @@ class AcousticModel:
                                      f"3 streams of {N_CEPS}")
         dead = (self.vars == 0).all(-1)  # densities training never used
         var = np.maximum(self.vars.astype(np.float64), VAR_FLOOR)
-        self._inv = 1 / var
-        self._mu_inv = self.means * self._inv
-        const = -0.5 * (dim * np.log(2 * np.pi) + np.log(var).sum(-1) + (self.means ** 2 * self._inv).sum(-1))
-        self._const = np.where(dead, -np.inf, const)  # (phones, 3, 128)
-        self._groups = [np.flatnonzero(self.sen2phone == p) for p in range(n_phone)]
-        self._weights = [[np.exp(self.log_weights[f][:, g]) for g in self._groups] for f in range(n_stream)]
+        const = -0.5 * (dim * np.log(2 * np.pi) + np.log(var).sum(-1) + (self.means ** 2 / var).sum(-1))
+        const = np.where(dead, -np.inf, const)  # (phones, 3, 128)
+        # scored in float32, twice as fast as float64; the posteriors move by under 1e-5
+        self._inv = [np.ascontiguousarray((1 / var[:, f]).reshape(-1, dim).T, np.float32) for f in range(n_stream)]
+        self._mu_inv = [np.ascontiguousarray((self.means[:, f] / var[:, f]).reshape(-1, dim).T, np.float32)
+                        for f in range(n_stream)]
+        self._const = [const[:, f].reshape(-1).astype(np.float32) for f in range(n_stream)]
+        # the senones in the order of their base phones: phone p's are columns _starts[p] to _starts[p + 1]
+        groups = [np.flatnonzero(self.sen2phone == p) for p in range(n_phone)]
+        self._starts = np.cumsum([0] + [len(g) for g in groups])
+        self._weights = [[np.exp(self.log_weights[f][:, g]).astype(np.float32) for g in groups]
+                         for f in range(n_stream)]
+        self._owner = np.repeat(np.arange(n_phone), np.diff(self._starts))  # each column's base phone
 
     def phone_scores(self, feats: list[np.ndarray]) -> np.ndarray:
         """(frames, phones): each base phone's best senone log likelihood, from the three streams."""
         n = len(feats[0])
         n_phone = len(self.phones)
-        senone = [np.zeros((n, len(g))) for g in self._groups]
+        total = np.zeros((n, self._starts[-1]), np.float32)
+        mixed = np.empty_like(total)  # each senone's weighted density sum, under its phone's best density
         for f, x in enumerate(feats):
-            x = np.asarray(x, np.float64)
-            q = (x ** 2) @ self._inv[:, f].reshape(-1, N_CEPS).T  # (n, phones * 128): x^2 / var
-            ll = (self._const[:, f].reshape(-1) - 0.5 * q + x @ self._mu_inv[:, f].reshape(-1, N_CEPS).T)
-            ll = ll.reshape(n, n_phone, -1)
-            top = ll.max(-1, keepdims=True)
-            dens = np.exp(ll - top)
+            x = np.asarray(x, np.float32)
+            ll = (self._const[f] - 0.5 * ((x ** 2) @ self._inv[f]) + x @ self._mu_inv[f]).reshape(n, n_phone, -1)
+            top = ll.max(-1)
+            dens = np.exp(ll - top[:, :, None])
             for p in range(n_phone):
-                senone[p] += np.log(dens[:, p] @ self._weights[f][p] + 1e-300) + top[:, p]
-        return np.stack([s.max(1) for s in senone], axis=1)
+                np.matmul(dens[:, p], self._weights[f][p], out=mixed[:, self._starts[p]:self._starts[p + 1]])
+            total += np.log(mixed + 1e-30) + top[:, self._owner]
+        return np.maximum.reduceat(total, self._starts[:-1], axis=1).astype(np.float64)
 
 
 @lru_cache(maxsize=1)
