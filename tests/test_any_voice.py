@@ -111,6 +111,34 @@ def test_the_acoustic_models_files_are_read_whole():
     assert list(m.sen2phone[:6]) == [0, 0, 0, 1, 1, 1]
 
 
+def test_the_phone_scores_are_each_phones_best_senone_by_the_book():
+    """The float32 scorer against the sums written out in float64: per senone, over each stream, the log of
+    its mixture weights times its phone's Gaussians; per phone, its best senone; a frame alone as a whole
+    sentence's frames."""
+    from scipy.special import logsumexp
+
+    from synthesis.features import acoustic
+
+    m = acoustic.shipped_model()
+    audio, rate = grid_speech()
+    c = acoustic.CausalMean().remove(acoustic.cepstra(to_16k(audio, rate)))
+    feats = acoustic.streams(c[110 - acoustic.CONTEXT:116 + acoustic.CONTEXT])  # 6 frames of speech: "blue"
+    var = np.maximum(m.vars.astype(np.float64), acoustic.VAR_FLOOR)
+    book = np.zeros((6, len(m.sen2phone)))
+    for f, x in enumerate(feats):
+        mu, v = m.means[:, f].astype(np.float64), var[:, f]  # (phones, 128, 13)
+        ll = -0.5 * (np.log(2 * np.pi * v).sum(-1)[None] + (((x[:, None, None] - mu[None]) ** 2) / v[None]).sum(-1))
+        ll = np.where((m.vars[:, f] == 0).all(-1)[None], -np.inf, ll)  # (frames, phones, 128)
+        dens = ll[:, m.sen2phone]  # each senone's phone's Gaussians
+        book += logsumexp(dens + m.log_weights[f].T.astype(np.float64)[None], axis=-1)
+    expected = np.stack([book[:, m.sen2phone == p].max(1) for p in range(len(m.phones))], 1)
+    scores = m.phone_scores(feats)
+    assert scores.shape == (6, 42) and np.abs(scores - expected).max() < 1e-3 * np.abs(expected).max()
+    alone = np.concatenate([m.phone_scores([x[i:i + 1] for x in feats]) for i in range(6)])
+    assert np.abs(alone - scores).max() < 1e-4 * np.abs(expected).max()
+    assert m.phone_scores([x[:0] for x in feats]).shape == (0, 42)
+
+
 def test_training_inputs_are_half_what_was_said(tiny_features):
     corpus = Corpus(tiny_features)
     utt = corpus.ids("train")[0]

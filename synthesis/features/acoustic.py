@@ -176,6 +176,8 @@ class AcousticModel:
         """(frames, phones): each base phone's best senone log likelihood, from the three streams."""
         n = len(feats[0])
         n_phone = len(self.phones)
+        if n == 0:
+            return np.empty((0, n_phone))
         total = np.zeros((n, self._starts[-1]), np.float32)
         mixed = np.empty_like(total)  # each senone's weighted density sum, under its phone's best density
         for f, x in enumerate(feats):
