@@ -241,7 +241,6 @@ def _init_worker(aam_path: str) -> None:
     global _AAM
     from synthesis.features.aam import AAM
 
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     _AAM = AAM.load(aam_path)
 
 

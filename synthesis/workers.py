@@ -2,7 +2,12 @@
 bundle) one way of running in parallel.
 
 Workers are spawned, never forked: the parent may have run torch's, OpenCV's or BLAS's thread pools, and
-a forked child inherits them locked. One worker (or one job) runs in this process, with no pool to start.
+a forked child inherits them locked. Each worker is one thread of BLAS and OpenMP: they read their
+thread counts from the environment when numpy or torch is first imported, which in a spawned worker is
+before any initializer runs, so the pool is started with them in its environment (a worker a core, each
+with a thread pool as wide as the machine, spin against each other: the any-voice inputs took 1.6 times
+as long with two workers as with one). One worker (or one job) runs in this process, with no pool to
+start.
 A job that raises raises here; a worker that dies (killed for memory, a crash in a library, an
 initializer that fails) raises ``BrokenProcessPool`` here instead of leaving the build waiting forever.
 On any exception in the caller's loop, Ctrl-C included, the workers are terminated at once, so that a
@@ -11,6 +16,7 @@ rerun can resume; :func:`stop_on_sigterm` makes ``kill`` a Ctrl-C.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import signal
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -33,7 +39,8 @@ def worker_results(fn: Callable, jobs: Iterable, *, workers: int, initializer: C
                                initializer=initializer, initargs=initargs)
 
     def finished() -> Iterator:
-        pending = {pool.submit(fn, job) for job in jobs}
+        with _one_thread_each():  # the workers start on the first submits
+            pending = {pool.submit(fn, job) for job in jobs}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
@@ -45,6 +52,25 @@ def worker_results(fn: Callable, jobs: Iterable, *, workers: int, initializer: C
         _terminate(pool)
         raise
     pool.shutdown()
+
+
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextmanager
+def _one_thread_each() -> Iterator[None]:
+    """This process's environment, which spawned workers inherit, with one BLAS and OpenMP thread; as it
+    was again afterwards."""
+    saved = {k: os.environ.get(k) for k in THREAD_VARIABLES}
+    os.environ.update(dict.fromkeys(THREAD_VARIABLES, "1"))
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _terminate(pool: ProcessPoolExecutor) -> None:

@@ -22,6 +22,13 @@ def _square(x: int) -> tuple[int, str, int]:
     return x * x, _STATE["tag"], os.getpid()
 
 
+def _blas_threads(x: int) -> list[int]:
+    import numpy as np  # noqa: F401  (its BLAS, loaded here as in a build's worker)
+    from threadpoolctl import threadpool_info
+
+    return [pool["num_threads"] for pool in threadpool_info()]
+
+
 def _slow(x: int) -> int:
     time.sleep(0.2)
     return x
@@ -51,6 +58,16 @@ def test_two_workers_return_every_result_once_each_initialised():
     assert {r[1] for r in got} == {"ready"}
     assert os.getpid() not in {r[2] for r in got}  # in spawned workers, not here
     assert not multiprocessing.active_children()
+
+
+def test_each_worker_runs_one_blas_thread_and_this_process_keeps_its_settings(monkeypatch):
+    # Two workers on two cores, each with a BLAS as wide as the machine, spin against each other.
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    with worker_results(_blas_threads, range(4), workers=2) as results:
+        got = list(results)
+    assert got and all(threads and set(threads) == {1} for threads in got)
+    assert os.environ["OMP_NUM_THREADS"] == "2" and "OPENBLAS_NUM_THREADS" not in os.environ
 
 
 def test_one_worker_runs_here_without_a_pool():

@@ -118,7 +118,6 @@ _WORKER: dict = {}
 
 
 def _init_worker(root: str, aam_path: str, frontend: dict) -> None:
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     _WORKER.update(corpus=Corpus(root), aam=AAM.load(aam_path), frontend=FrontEnd.from_dict(frontend))
 
 

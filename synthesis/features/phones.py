@@ -24,7 +24,6 @@ give the same frames.
 """
 from __future__ import annotations
 
-import os
 from dataclasses import asdict, dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -240,7 +239,6 @@ _WORKER: dict = {}
 def _init_worker(root: str, frontend: dict) -> None:
     from synthesis.corpus import Corpus
 
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     _WORKER.update(corpus=Corpus(root), fe=PosteriorFrontEnd.from_dict(frontend))
 
 

@@ -201,7 +201,6 @@ _WORKDIR: Path | None = None
 def _init_worker():
     global _WORKDIR
     _WORKDIR = Path(tempfile.mkdtemp(prefix="vtl-"))
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 def _build_one(job):

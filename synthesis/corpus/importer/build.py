@@ -55,7 +55,6 @@ def _init_worker(lexicon: dict[str, str], keep_word_times: bool) -> None:
     from synthesis.corpus.importer.align import Aligner
     from synthesis.corpus.importer.landmarks import Tracker
 
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     _WORKER.update(aligner=Aligner(lexicon), tracker=Tracker(), keep_word_times=keep_word_times)
 
 
