@@ -143,7 +143,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a face that follows any voice: the inputs are phone posteriors from PocketSphinx's English "
                         "acoustic model of many speakers and the loudness, not the talker's own MFCCs (--mfcc then "
                         "does not apply), trained half on the phones the alignment says were spoken (docs/swdnn.md); "
-                        "the look-ahead stays the paper's at the same windows unless --lookahead-ms says otherwise")
+                        "the look-ahead stays the paper's at the same windows unless --lookahead-ms says otherwise; "
+                        "a second network on the posteriors' logarithms, taken when the voice is the training "
+                        "talker's, keeps that voice nearly as faithful as the paper's model")
+    p.add_argument("--no-own-voice", action="store_true",
+                   help="with --any-voice: train only the network for any voice (half the training; the training "
+                        "talker's own voice then moves the face less faithfully)")
     p.add_argument("--rest-frames", action="store_true",
                    help="train on every frame, the silences too, not only the speech frames (the paper's), so that "
                         "the network itself rests outside speech; validation stays over the speech frames")

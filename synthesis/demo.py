@@ -28,8 +28,8 @@ DEMO_SWDNN_PATIENCE = 5  # the default demo stops after 5 epochs without a bette
 # the training mean after 40 epochs (validation MSE 1.00, z-scored). On the 720-sentence corpus 0.1
 # reaches in 4 epochs the validation MSE that 1e-2 reaches in 19, and stays stable (docs/results.md).
 DEMO_SWDNN_LR = 0.1
-# The any-voice SW-DNN (`train swdnn --any-voice`) for the live page; FULL=1: 200. At 15 epochs it follows GRID's
-# voice as at 20 (r 0.561 and 0.560 on 99 clips) and its own a little less (0.641, 0.657), 35 s sooner.
+# The any-voice SW-DNN (`train swdnn --any-voice`, with its training talker's network) for the live page; FULL=1:
+# 200. At 15 epochs its network for any voice follows GRID's voice as at 20 (r 0.561 and 0.560 on 99 clips).
 DEMO_ANY_VOICE_EPOCHS = 15
 STUDY_SLUG = "demo"
 EXPERIMENTER = "experimenter"

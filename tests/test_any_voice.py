@@ -156,7 +156,10 @@ def test_an_any_voice_model_records_its_inputs_and_keeps_the_papers_look_ahead(a
     root, path = any_voice
     model = load_model(path)
     assert model.phones == PosteriorFrontEnd() and model.config.n_mfcc == len(PHONES) + 1
-    assert torch.load(path, weights_only=True)["inputs"]["kind"] == "ppg"
+    state = torch.load(path, weights_only=True)
+    assert state["inputs"]["kind"] == "ppg"
+    # four training sentences are too little speech to tell their talker's voice from others
+    assert "too few to tell the training talker's voice from others" in state["own_voice"]["skipped"]
     assert model.lookahead_ms <= PAPER_LOOKAHEAD_MS + 0.5 and model.config.audio_shift > 0
     assert (root / Corpus(root).ids("train")[0] / FILE).is_file()  # its training inputs, kept for a resumed run
     audio, rate = grid_speech()
@@ -169,6 +172,121 @@ def test_an_any_voice_model_records_its_inputs_and_keeps_the_papers_look_ahead(a
         heard_ms = (i + rate // 50) / rate * 1000
         assert sent >= int((heard_ms - model.lookahead_ms) / 1000 * model.fps)
     assert sent + len(stream.finish()) == n
+
+
+def demo_speech(root):
+    from synthesis.media import mono
+
+    corpus = Corpus(root)
+    audio, rate = corpus.audio(corpus.ids("test")[0])
+    return mono(audio).astype(np.float32), rate
+
+
+@pytest.fixture(scope="module")
+def two_voices(tiny_features, tmp_path_factory):
+    """An any-voice SW-DNN with its training talker's network, trained on a copy of the tiny corpus, whose four
+    sentences are let through as enough speech for a talker model."""
+    import shutil
+
+    from synthesis.features import talker
+
+    root = tmp_path_factory.mktemp("two") / "corpus"
+    shutil.copytree(tiny_features, root)
+    out = root.parent / "two.pt"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(talker, "MIN_FRAMES", 100)
+        mp.setattr(talker, "MIN_VAL", 1)
+        assert main(["train", "swdnn", str(root), "--out", str(out), "--any-voice", "--hidden", "64", "--layers", "2",
+                     "--epochs", "10", "--lr", "0.1"]) == 0
+    return root, out
+
+
+def test_the_talker_gate_starts_on_any_voice_and_takes_the_talkers_network_for_its_voice_alone():
+    from synthesis.features.talker import MEMORY, PRIOR, TalkerModel
+
+    rng = np.random.default_rng(0)
+
+    def voice(centre, n_sentences):  # (streams, background, speech) of sentences of 200 speech frames
+        return [(rng.normal(centre, 1, (200, 39)), np.zeros(200), np.ones(200, bool)) for _ in range(n_sentences)]
+
+    model = TalkerModel.fit(voice(0.0, 20), voice(0.0, 5))
+    assert model.low < model.high
+    frames, background, _ = voice(0.0, 1)[0]
+    loud, quiet = np.zeros(200, np.float32), np.full(200, -4.0, np.float32)
+    gate = model.gate()
+    assert (gate.frames(frames, background, quiet) == 0).all()  # silence tells nothing: still any voice
+    w = gate.frames(frames, background, loud)
+    assert w[0] < 0.25 and (w[2 * PRIOR:] == 1).all()  # the training talker's after a fifth of a second of speech
+    other, _, _ = voice(1.5, 1)[0]
+    assert (model.gate().frames(other, background, loud) == 0).all()
+    # a voice that changes: after its memory of speech, the gate forgets the training talker
+    changed = np.concatenate([other] * (MEMORY // 200 + 2))
+    w = gate.frames(changed, np.zeros(len(changed)), np.zeros(len(changed), np.float32))
+    assert w[-1] == 0
+
+
+@pytest.mark.slow
+def test_an_any_voice_model_with_its_talkers_network_streams_as_it_predicts(two_voices):
+    from synthesis.models.swdnn import TwoVoices
+
+    root, path = two_voices
+    model = load_model(path)
+    state = torch.load(path, weights_only=True)
+    assert isinstance(model.net_, TwoVoices) and model.phones.talker is not None
+    assert model.config.n_mfcc == len(PHONES) + 2 and state["own_voice"]["best_epoch"] >= 1
+    assert model.lookahead_ms <= PAPER_LOOKAHEAD_MS + 0.5
+    for audio, rate in (demo_speech(root), grid_speech()):
+        stream, out = model.stream(rate), []
+        for i in range(0, len(audio), rate // 50):
+            out.append(stream.push(audio[i: i + rate // 50]))
+        out.append(stream.finish())
+        assert np.allclose(np.concatenate(out), model.predict(audio, rate), atol=1e-2)
+
+
+@pytest.mark.slow
+def test_experiment_voices_says_how_sure_the_talker_gate_was_of_each_voice(two_voices, tiny_swdnn, tmp_path):
+    root, path = two_voices
+    out = tmp_path / "voices"
+    assert main(["experiment", "voices", str(root), "--model", f"two={path}", "--model", f"paper={tiny_swdnn}",
+                 "--out", str(out)]) == 0
+    (row,) = pd.read_csv(out / "gate.csv").to_dict("records")  # the model with a gate, on the corpus's voice
+    assert (row["model"], row["sentences"]) == ("two", len(Corpus(root).ids("test")))
+    assert row["low"] < row["high"] and row["score_min"] <= row["score_median"] <= row["score_max"]
+    assert 0 <= row["at_one"] <= 1 - row["at_zero"] <= 1
+    assert main(["experiment", "voices", str(root), "--model", f"paper={tiny_swdnn}", "--out", str(out)]) == 0
+    assert not (out / "gate.csv").exists()  # no model with a gate this time
+
+
+@pytest.mark.slow
+def test_the_two_voices_network_is_one_network_or_the_other_or_between(two_voices):
+    from synthesis.models.swdnn import log_phones
+
+    _, path = two_voices
+    net = load_model(path).net_
+    cfg = net.config
+    z = torch.randn(3, cfg.audio_window, cfg.n_mfcc) * 0.1
+    z[:, :, -1] = torch.tensor([0.0, 1.0, 0.25])[:, None]
+    with torch.inference_mode():
+        out = net(z.flatten(1))
+        x = z[:, :, :-1]
+        anyone = net.any(x.flatten(1))
+        own = net.own(((log_phones(x * net.any_std + net.any_mean) - net.own_mean) / net.own_std).flatten(1))
+    assert torch.equal(out[0], anyone[0]) and torch.allclose(out[1], own[1], atol=1e-5)
+    assert torch.allclose(out[2], 0.75 * anyone[2] + 0.25 * own[2], atol=1e-5)
+    assert not torch.allclose(anyone, own, atol=1e-2)
+
+
+@pytest.mark.slow
+def test_no_own_voice_trains_the_network_for_any_voice_alone(tiny_features, tmp_path):
+    import shutil
+
+    root = tmp_path / "corpus"
+    shutil.copytree(tiny_features, root)
+    assert main(["train", "swdnn", str(root), "--out", str(tmp_path / "any.pt"), "--any-voice", "--no-own-voice",
+                 "--hidden", "32", "--layers", "1", "--epochs", "2"]) == 0
+    model = load_model(tmp_path / "any.pt")
+    assert model.phones == PosteriorFrontEnd() and model.config.n_mfcc == len(PHONES) + 1
+    assert torch.load(tmp_path / "any.pt", weights_only=True)["own_voice"] is None
 
 
 def test_a_model_file_from_before_any_voice_loads_as_the_papers_mfcc_swdnn(tiny_swdnn, tmp_path):

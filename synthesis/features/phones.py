@@ -32,6 +32,7 @@ import numpy as np
 
 from synthesis.corpus import PHONE_SET, SILENCES
 from synthesis.features import acoustic
+from synthesis.features.talker import TalkerGate, TalkerModel
 
 RATE = acoustic.RATE  # Hz: the acoustic model's rate
 PHONES = tuple(sorted(PHONE_SET - set(SILENCES))) + ("sil",)
@@ -47,23 +48,27 @@ RESAMPLER_MS = 1.0  # what the streaming resampler holds back at 44.1 or 48 kHz:
 @dataclass(frozen=True)
 class PosteriorFrontEnd:
     """Phone posteriors a frame from PocketSphinx's acoustic model (:mod:`synthesis.features.acoustic`),
-    summed onto :data:`PHONES` (its silence and noise models onto ``sil``), and the loudness column."""
+    summed onto :data:`PHONES` (its silence and noise models onto ``sil``), and the loudness column; with a
+    ``talker`` model, a last column: how sure :mod:`synthesis.features.talker` is that this is that talker."""
 
     scale: float = 1.0  # the acoustic scale of the softmax
     said: float = 0.5  # training: the weight of the alignment's phone against the posteriors heard
     frame_ms: float = 1000 * acoustic.WINDOW / acoustic.RATE
     kind: str = "ppg"
+    talker: TalkerModel | None = None
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = {k: v for k, v in asdict(self).items() if k != "talker"}
+        return d if self.talker is None else {**d, "talker": self.talker.to_dict()}
 
     @classmethod
     def from_dict(cls, d: dict) -> "PosteriorFrontEnd":
-        return cls(**d)
+        talker = d.get("talker")
+        return cls(**{**d, "talker": None if talker is None else TalkerModel.from_dict(talker)})
 
     @property
     def dims(self) -> int:
-        return len(PHONES) + 1
+        return len(PHONES) + 1 + (self.talker is not None)
 
     @property
     def analysis_ms(self) -> float:
@@ -74,26 +79,59 @@ class PosteriorFrontEnd:
     def stream(self, rate: int) -> "StreamingPosteriors":
         return StreamingPosteriors(rate, self)
 
-    def posteriors(self, c: np.ndarray) -> np.ndarray:
-        """(len(c) - 2 * CONTEXT, len(PHONES)) of mean-removed cepstra with CONTEXT frames more each end."""
-        scores = acoustic.shipped_model().phone_scores(acoustic.streams(c)) * self.scale
-        p = np.exp(scores - scores.max(1, keepdims=True))
-        return (p / p.sum(1, keepdims=True)) @ _phone_map()
+    def scored(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Of mean-removed cepstra ``c`` with CONTEXT frames more each end, for the len(c) - 2 * CONTEXT frames
+        between: (posteriors (n, len(PHONES)), the best senone's log likelihood (n,), the streams (n, 39))."""
+        streams = acoustic.streams(c)
+        scores = acoustic.shipped_model().phone_scores(streams)
+        best = scores.max(1, keepdims=True)
+        p = np.exp((scores - best) * self.scale)
+        return (p / p.sum(1, keepdims=True)) @ _phone_map(), best[:, 0], np.concatenate(streams, axis=1)
+
+    def rows(self, c: np.ndarray, n_rows: int, loud: np.ndarray, gate: TalkerGate | None) -> np.ndarray:
+        """``len(loud)`` output rows, the first ``n_rows`` of them those of cepstra ``c`` (with their context;
+        the rest are past the sound's last window), whose loudness column is ``loud``."""
+        if n_rows > 0:
+            p, best, streams = self.scored(c[:n_rows + 2 * acoustic.CONTEXT])
+        else:
+            p, best, streams = np.empty((0, len(PHONES))), np.empty(0), np.empty((0, 3 * acoustic.N_CEPS))
+        columns = [_fit(p, len(loud)), loud[:, None]]
+        if gate is not None:
+            w = gate.frames(streams, best, loud[:n_rows])
+            columns.append(np.concatenate([w, np.full(len(loud) - len(w), gate.weight(), np.float32)])[:, None])
+        return np.concatenate(columns, axis=1).astype(np.float32)
 
     def features(self, audio: np.ndarray, rate: int, n_frames: int) -> np.ndarray:
-        """(n_frames, dims) float32 at 100 Hz of mono ``audio`` at ``rate`` Hz: posteriors, then loudness."""
+        """(n_frames, dims) float32 at 100 Hz of mono ``audio`` at ``rate`` Hz: posteriors, loudness (and the
+        talker gate's weight)."""
         x = to_16k(audio, rate)
-        c = acoustic.CausalMean().remove(acoustic.cepstra(x))
-        k = acoustic.CONTEXT
-        p = self.posteriors(np.concatenate([np.repeat(c[:1], k, 0), c, np.repeat(c[-1:], k, 0)]))
-        loud = Loudness().frames(x, 0, n_frames)[:, None]
-        return np.concatenate([_fit(p, n_frames), loud], axis=1).astype(np.float32)
+        c = _cepstra(x)
+        loud = Loudness().frames(x, 0, n_frames)
+        return self.rows(c, min(len(c) - 2 * acoustic.CONTEXT, n_frames), loud,
+                         None if self.talker is None else self.talker.gate())
+
+    def talker_frames(self, audio: np.ndarray, rate: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What :class:`synthesis.features.talker.TalkerModel` is fitted on, for every frame of the sound:
+        (the acoustic model's streams (n, 39), its best senone's log likelihood (n,), speech (n,) bool)."""
+        from synthesis.features.talker import SPEECH_DB
+
+        x = to_16k(audio, rate)
+        _, best, streams = self.scored(_cepstra(x))
+        return streams, best, Loudness().frames(x, 0, len(best)) > -SPEECH_DB / 10
 
     def training_frames(self, audio: np.ndarray, rate: int, n_frames: int, phones) -> np.ndarray:
         """:meth:`features` with the phones ``said`` parts those of the alignment ``phones`` (``Phone``s)."""
         x = self.features(audio, rate, n_frames)
-        x[:, :-1] = self.said * aligned(phones, n_frames) + (1 - self.said) * x[:, :-1]
+        n = len(PHONES)
+        x[:, :n] = self.said * aligned(phones, n_frames) + (1 - self.said) * x[:, :n]
         return x
+
+
+def _cepstra(x: np.ndarray) -> np.ndarray:
+    """The mean-removed cepstra of the whole 16 kHz sound ``x``, its first and last repeated CONTEXT times."""
+    c = acoustic.CausalMean().remove(acoustic.cepstra(x))
+    k = acoustic.CONTEXT
+    return np.concatenate([np.repeat(c[:1], k, 0), c, np.repeat(c[-1:], k, 0)])
 
 
 @lru_cache(maxsize=1)
@@ -173,6 +211,7 @@ class StreamingPosteriors:
         self.rate, self.fe = int(rate), frontend
         self._resampler = StreamingResampler(self.rate, RATE)
         self._mean, self._loudness = acoustic.CausalMean(), Loudness()
+        self._gate = None if frontend.talker is None else frontend.talker.gate()
         self._x = np.empty(0, np.float32)  # 16 kHz audio from sample _base on
         self._base = 0
         self._c = np.empty((0, acoustic.N_CEPS))  # mean-removed cepstra from frame emitted - CONTEXT on
@@ -198,14 +237,13 @@ class StreamingPosteriors:
     def _frames(self, upto: int, n_rows: int) -> np.ndarray:
         """Rows ``emitted .. upto`` of the output, of which the first ``n_rows`` have cepstra and context."""
         k = acoustic.CONTEXT
-        p = self.fe.posteriors(self._c[:n_rows + 2 * k]) if n_rows > 0 else np.empty((0, len(PHONES)))
-        rows = _fit(p, upto - self.emitted)
         loud = self._loudness.frames(self._x, self._base, upto, self.emitted)
+        rows = self.fe.rows(self._c, n_rows, loud, self._gate)
         self._c = self._c[max(0, n_rows):]
         self.emitted = upto
         keep = max(0, min(upto * HOP - HALF, (self.computed - k) * HOP - 1) - self._base)  # samples still needed
         self._x, self._base = self._x[keep:], self._base + keep
-        return np.concatenate([rows, loud[:, None]], axis=1).astype(np.float32)
+        return rows
 
     def push(self, samples: np.ndarray) -> np.ndarray:
         """Next chunk, (n,) mono; returns the frames now final, (m, dims)."""

@@ -15,6 +15,8 @@ from math import gcd
 from pathlib import Path
 
 import numpy as np
+import torch
+from torch import nn
 
 from swdnn.network import SWDNN, Normaliser, SWDNNConfig, predict
 from swdnn.stream import StreamingPredictor, lookahead_ms
@@ -23,7 +25,7 @@ from swdnn.windows import Recording, speech_frames
 
 from synthesis.corpus import Corpus, CorpusError, speech_span
 from synthesis.media import frame_count, mono
-from synthesis.features.phones import FILE as ANY_VOICE_FILE, PosteriorFrontEnd, corpus_training_frames
+from synthesis.features.phones import FILE as ANY_VOICE_FILE, PHONES, PosteriorFrontEnd, corpus_training_frames
 from synthesis.models.rest import CHUNK_S, StreamingGate, corpus_rest, rest_outside_speech
 
 KIND = "swdnn"
@@ -57,6 +59,63 @@ def corpus_recordings(corpus: Corpus, split: str, *, n_mfcc: int, inputs: str = 
     return recs
 
 
+# ----------------------------------------------------------------------------- the two voices' networks
+LOG_FLOOR = -20.0  # the training talker's network's inputs: log posteriors, no lower than this
+
+
+def log_phones(x: torch.Tensor) -> torch.Tensor:
+    """Input frames (..., dims) with the phone posteriors as their logarithms, floored at ``LOG_FLOOR`` and
+    mapped to [0, 1]: the inputs of the training talker's network."""
+    n = len(PHONES)
+    logged = torch.clamp(torch.log(torch.clamp(x[..., :n], min=1e-30)), min=LOG_FLOOR) / -LOG_FLOOR + 1
+    return torch.cat([logged, x[..., n:]], dim=-1)
+
+
+class TwoVoices(nn.Module):
+    """The any-voice SW-DNN with its training talker's network (docs/swdnn.md): windows of the front
+    end's frames, whose last column is :mod:`synthesis.features.talker`'s weight ``w``, in; ``any`` (on
+    the posteriors) where ``w`` is 0, ``own`` (on their logarithms) where it is 1, and between them in
+    proportion, out. Each network runs only on the windows that need it. The inputs come z-scored with
+    the ``any`` network's statistics (the weight column with mean 0 and scale 1); the ``own`` network
+    gets its own. Both are trained on the same visual frames, so their outputs are z-scored alike."""
+
+    def __init__(self, config: SWDNNConfig):
+        super().__init__()
+        self.config = config
+        expert = replace(config, n_mfcc=config.n_mfcc - 1)
+        self.any, self.own = SWDNN(expert), SWDNN(expert)
+        for name in ("any_mean", "any_std", "own_mean", "own_std"):
+            self.register_buffer(name, torch.zeros(expert.n_mfcc))
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        frames = z.view(len(z), self.config.audio_window, self.config.n_mfcc)
+        w, x = frames[:, :, -1].mean(1, keepdim=True), frames[:, :, :-1]
+        out = torch.zeros(len(z), self.config.n_outputs, dtype=z.dtype, device=z.device)
+        anyone, own = w[:, 0] < 1, w[:, 0] > 0
+        if anyone.any():
+            out[anyone] = (1 - w[anyone]) * self.any(x[anyone].flatten(1))
+        if own.any():
+            heard = log_phones(x[own] * self.any_std + self.any_mean)
+            out[own] += w[own] * self.own(((heard - self.own_mean) / self.own_std).flatten(1))
+        return out
+
+
+def two_voices(config: SWDNNConfig, any_net, any_norm: Normaliser, own_net, own_norm: Normaliser):
+    """The :class:`TwoVoices` network of two trained networks, and its normaliser (``config`` counts the
+    weight column among its inputs)."""
+    if not (np.allclose(any_norm.visual_mean, own_norm.visual_mean) and np.allclose(any_norm.visual_std, own_norm.visual_std)):
+        raise SWDNNError("the two networks were trained on different visual frames")
+    net = TwoVoices(config)
+    net.any.load_state_dict(any_net.state_dict())
+    net.own.load_state_dict(own_net.state_dict())
+    for name, v in (("any_mean", any_norm.mfcc_mean), ("any_std", any_norm.mfcc_std), ("own_mean", own_norm.mfcc_mean),
+                    ("own_std", own_norm.mfcc_std)):
+        getattr(net, name).copy_(torch.from_numpy(v))
+    norm = Normaliser(np.append(any_norm.mfcc_mean, 0).astype(np.float32), np.append(any_norm.mfcc_std, 1).astype(np.float32),
+                      any_norm.visual_mean, any_norm.visual_std)
+    return net.eval(), norm
+
+
 # --------------------------------------------------------------------------------------------- model
 class SWDNNModel:
     """The sliding-window DNN (kind ``"swdnn"``).
@@ -69,12 +128,15 @@ class SWDNNModel:
     kind = KIND
 
     def __init__(self, config: SWDNNConfig | None = None, train_config: TrainConfig | None = None, *,
-                 frontend=None, phones=None, device: str | None = None):
+                 frontend=None, phones=None, own_voice: bool = True, device: str | None = None):
         self.config = config or SWDNNConfig()
         self.train_config = train_config or TrainConfig()
         self.frontend = frontend  # audio_features.FrontEnd; the corpus's when None
         # features.phones.PosteriorFrontEnd: the any-voice model's inputs, phone posteriors; None: the paper's MFCCs
         self.phones = phones
+        # with phones: train the training talker's network too, and the talker gate that picks it (TwoVoices)
+        self.own_voice = own_voice and phones is not None
+        self.own_voice_ = None  # the training talker's network's best epoch, validation MSE and history, or why not
         self.device = device
         self.fps = self.config.fps
         self.aam_hash = ""
@@ -103,11 +165,40 @@ class SWDNNModel:
         self.config = replace(self.config, visual_dims=train[0].visual.shape[1], fps=corpus.fps)
         self.fps = corpus.fps
         self.rest_ = corpus_rest(corpus)
-        result = fit(self.config, train, val, self.train_config, device=self.device or default_device(),
-                     checkpoint=checkpoint, progress=progress)
+        device = self.device or default_device()
+        result = fit(self.config, train, val, self.train_config, device=device, checkpoint=checkpoint, progress=progress)
         self.net_, self.normaliser_ = result.net.cpu().eval(), result.normaliser
         self.history_, self.best_epoch_, self.best_val_mse_ = result.history, result.best_epoch, result.best_val_mse
+        if self.own_voice:
+            self._fit_own_voice(corpus, train, val, device=device, checkpoint=checkpoint, progress=progress)
         return self
+
+    def _fit_own_voice(self, corpus: Corpus, train, val, *, device, checkpoint, progress) -> None:
+        """The training talker's network on the log posteriors, its talker gate, and the two made one; with
+        too little speech to tell its voice from others, the network for any voice alone."""
+        from synthesis.features.talker import TalkerError, TalkerModel
+
+        def heard(split):
+            return [self.phones.talker_frames(mono(a), r) for a, r in (corpus.audio(u) for u in corpus.ids(split))]
+
+        try:
+            talker = TalkerModel.fit(heard("train"), heard("val"))
+        except TalkerError as exc:
+            self.own_voice_ = {"skipped": f"{corpus.root}: {exc}; the model is the network for any voice alone"}
+            return
+
+        def logged(recs):
+            return [replace(r, mfcc=log_phones(torch.from_numpy(r.mfcc)).numpy()) for r in recs]
+
+        own = fit(self.config, logged(train), logged(val), self.train_config, device=device,
+                  checkpoint=None if checkpoint is None else Path(str(checkpoint) + ".own"),
+                  progress=None if progress is None else lambda r: progress({**r, "desc": "train swdnn, own voice"}))
+        self.own_voice_ = {"best_epoch": int(own.best_epoch), "best_val_mse": float(own.best_val_mse),
+                           "history": list(own.history)}
+        self.phones = replace(self.phones, talker=talker)
+        self.config = replace(self.config, n_mfcc=self.phones.dims)
+        self.net_, self.normaliser_ = two_voices(self.config, self.net_, self.normaliser_, own.net.cpu().eval(),
+                                                 own.normaliser)
 
     def features(self, audio: np.ndarray, rate: int) -> tuple[np.ndarray, int]:
         """(input frames at 100 Hz (n, n_mfcc) raw: MFCCs, or phone posteriors; video frames) of an audio array,
@@ -171,6 +262,7 @@ class SWDNNModel:
             "lookahead_ms": self.lookahead_ms,  # derived from config and frontend, for readers of the file
             "rest": None if self.rest_ is None else [float(v) for v in self.rest_],
             "inputs": {"kind": "mfcc"} if self.phones is None else self.phones.to_dict(),
+            "own_voice": self.own_voice_,
         }
 
     def save(self, path: str | os.PathLike) -> None:
@@ -191,8 +283,10 @@ class SWDNNModel:
         model = cls(SWDNNConfig(**state["config"]), TrainConfig(**state["train_config"]),
                     frontend=FrontEnd.from_dict(state["frontend"]),
                     phones=None if inputs["kind"] == "mfcc" else PosteriorFrontEnd.from_dict(inputs))
-        model.net_ = SWDNN(model.config)
+        two = model.phones is not None and model.phones.talker is not None
+        model.net_ = TwoVoices(model.config) if two else SWDNN(model.config)
         model.net_.load_state_dict(state["state"])
+        model.own_voice, model.own_voice_ = two, state.get("own_voice")
         model.net_.eval()
         model.normaliser_ = Normaliser.from_dict(state["normaliser"])
         model.fps, model.aam_hash = int(state["fps"]), str(state["aam_hash"])
@@ -341,8 +435,10 @@ class EpochBar:
     def __call__(self, r: dict) -> None:
         from tqdm import tqdm
 
-        if self.bar is None:
-            self.bar = tqdm(total=r["epochs"], initial=r["epoch"], desc=self.desc, unit="epoch", **self.kw)
+        if self.bar is None or r.get("start"):  # a second training (the any-voice model's own voice) a second bar
+            self.close()
+            self.bar = tqdm(total=r["epochs"], initial=r["epoch"], desc=r.get("desc", self.desc), unit="epoch",
+                            **self.kw)
             if "train_samples" in r and self.kw.get("leave", True):
                 self.bar.write(f"{r['train_samples']} training samples (speech frames), {r['val_frames']} "
                                f"validation speech frames (always predicting the training mean scores "
@@ -410,14 +506,21 @@ def cmd_train(args) -> int:
     bar = EpochBar()
     t0 = time.time()
     try:
-        model = SWDNNModel(config, train_config, phones=phones, device=device).fit(corpus, checkpoint=checkpoint,
-                                                                                 progress=bar)
+        model = SWDNNModel(config, train_config, phones=phones, own_voice=not getattr(args, "no_own_voice", False),
+                           device=device).fit(corpus, checkpoint=checkpoint, progress=bar)
     finally:
         bar.close()
     model.save(out)
     checkpoint.unlink(missing_ok=True)
+    Path(str(checkpoint) + ".own").unlink(missing_ok=True)
     h = model.history_
     per_epoch = np.mean([e["seconds"] for e in h]) if h else float("nan")
-    print(f"{out}: best epoch {model.best_epoch_} of {len(h)}, validation MSE {model.best_val_mse_:.4f} "
-          f"(z-scored); {per_epoch:.1f} s per epoch, {time.time() - t0:.0f} s this run")
+    own = model.own_voice_ or {}
+    print(f"{out}: best epoch {model.best_epoch_} of {len(h)}, validation MSE {model.best_val_mse_:.4f} (z-scored)"
+          + (f"; the training talker's network {own['best_val_mse']:.4f} at epoch {own['best_epoch']}, taken as a "
+             f"voice scores from {model.phones.talker.low:.1f} to {model.phones.talker.high:.1f} against the "
+             f"training talker's model" if "best_epoch" in own else "")
+          + f"; {per_epoch:.1f} s per epoch, {time.time() - t0:.0f} s this run")
+    if "skipped" in own:
+        print(own["skipped"])
     return 0

@@ -12,7 +12,11 @@ frame times), a predictor that knows no phonetics. On CORPUS's own voice the sen
 split; on another voice, all of that corpus's sentences.
 
 Writes ``DIR/voices.csv`` (``model``, ``voice``, ``sentences``, ``lip_r``, ``lip_r_se``, ``envelope_r``; one
-row per model and voice) and ``DIR/voices.png``.
+row per model and voice) and ``DIR/voices.png``. For an any-voice model with its training talker's network,
+``DIR/gate.csv`` says how sure its talker gate (:mod:`synthesis.features.talker`) was of each voice: the
+sentences' mean scores over their speech frames (``score_min``, ``score_median``, ``score_max``), where its
+weight leaves 0 and reaches 1 (``low``, ``high``), and the share of the speech frames at weight 1 and at 0
+(``at_one``, ``at_zero``).
 """
 from __future__ import annotations
 
@@ -62,6 +66,7 @@ def experiment_voices(corpus: Corpus, models: dict, voices: list[Corpus], out: P
     out.mkdir(parents=True, exist_ok=True)
     work = [(v, u) for v in voices for u in voice_sentences(corpus, v)]
     scores: dict[tuple[str, str], list[float]] = {}
+    gates: dict[tuple[str, str], list[tuple[float, float, float]]] = {}
     bar = tqdm(total=len(work), unit="sentence", desc="voices", disable=not progress, file=sys.stderr)
     for voice, utt in work:
         vnames = list(voice.meta["landmark_names"])
@@ -73,6 +78,9 @@ def experiment_voices(corpus: Corpus, models: dict, voices: list[Corpus], out: P
         scores.setdefault(("envelope", voice.name), []).append(
             pearson(log_envelope(audio, rate, times)[speech], truth[speech]))
         for name, model in models.items():
+            talker = getattr(getattr(model, "phones", None), "talker", None)
+            if talker is not None:
+                gates.setdefault((name, voice.name), []).append(_gate(model.phones, audio, rate))
             y = np.asarray(model.predict(audio, rate), np.float32)
             predicted = lip_opening(aam.shape(y).reshape(len(y), -1, 2), names)
             at = np.interp(times, np.arange(len(y)) / float(model.fps), predicted)
@@ -89,7 +97,24 @@ def experiment_voices(corpus: Corpus, models: dict, voices: list[Corpus], out: P
     pd.DataFrame(rows, columns=["model", "voice", "sentences", "lip_r", "lip_r_se", "envelope_r"]).to_csv(
         out / "voices.csv", index=False, lineterminator="\r\n")
     _plot(rows, out / "voices.png", title=f"Models of {corpus.name}'s face driven by each voice")
+    (out / "gate.csv").unlink(missing_ok=True)  # a file of an earlier run's models
+    if gates:
+        gate_rows = []
+        for (name, voice), g in gates.items():
+            talker, (score, one, zero) = models[name].phones.talker, np.array(g).T
+            gate_rows.append({"model": name, "voice": voice, "sentences": len(g), "score_min": np.nanmin(score),
+                              "score_median": np.nanmedian(score), "score_max": np.nanmax(score), "low": talker.low,
+                              "high": talker.high, "at_one": np.nanmean(one), "at_zero": np.nanmean(zero)})
+        pd.DataFrame(gate_rows).round(3).to_csv(out / "gate.csv", index=False, lineterminator="\r\n")
     return rows
+
+
+def _gate(frontend, audio: np.ndarray, rate: int) -> tuple[float, float, float]:
+    """(the sentence's mean talker score over its speech frames, the share of them at weight 1, at weight 0)."""
+    streams, background, speech = frontend.talker_frames(mono(audio), rate)
+    w = frontend.features(mono(audio), rate, len(streams))[:, -1][speech]
+    score = frontend.talker.scores(streams, background)[speech]
+    return (float(score.mean()), float((w == 1).mean()), float((w == 0).mean())) if speech.any() else (np.nan,) * 3
 
 
 def _plot(rows: list[dict], path: Path, *, title: str) -> None:
@@ -143,5 +168,6 @@ def cmd_voices(args) -> int:
     for r in rows:
         print(f"{r['model']:>16} {r['voice']:>16} {r['sentences']:9d} {r['lip_r']:6.3f} ± {r['lip_r_se']:.3f} "
               f"{r['envelope_r']:10.3f}")
-    print(f"{out / 'voices.csv'}, {out / 'voices.png'}", file=sys.stderr)
+    print(f"{out / 'voices.csv'}, {out / 'voices.png'}" + (", " + str(out / "gate.csv") if (out / "gate.csv").is_file()
+                                                           else ""), file=sys.stderr)
     return 0
