@@ -21,6 +21,10 @@ and falls ``PEAK_DECAY_DB`` a frame (never below ``MIN_PEAK_DB``), so that a voi
 microphone's gain drop out after a word or two; divided by 10 and clipped at -4 (40 dB down: silence).
 The peak and the cepstral mean are causal, so the live page (:class:`StreamingPosteriors`) and ``predict``
 give the same frames.
+
+A front end with a ``talker`` model (an any-voice model's, :mod:`synthesis.features.talker`) adds a last
+column, as causal: how sure it is that the voice is the training talker's, 0 to 1, the weight of that
+talker's own network (``TwoVoices`` in :mod:`synthesis.models.swdnn`).
 """
 from __future__ import annotations
 
@@ -32,7 +36,7 @@ import numpy as np
 
 from synthesis.corpus import PHONE_SET, SILENCES
 from synthesis.features import acoustic
-from synthesis.features.talker import TalkerGate, TalkerModel
+from synthesis.features.talker import SPEECH_DB, TalkerGate, TalkerModel
 
 RATE = acoustic.RATE  # Hz: the acoustic model's rate
 PHONES = tuple(sorted(PHONE_SET - set(SILENCES))) + ("sil",)
@@ -113,8 +117,6 @@ class PosteriorFrontEnd:
     def talker_frames(self, audio: np.ndarray, rate: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """What :class:`synthesis.features.talker.TalkerModel` is fitted on, for every frame of the sound:
         (the acoustic model's streams (n, 39), its best senone's log likelihood (n,), speech (n,) bool)."""
-        from synthesis.features.talker import SPEECH_DB
-
         x = to_16k(audio, rate)
         _, best, streams = self.scored(_cepstra(x))
         return streams, best, Loudness().frames(x, 0, len(best)) > -SPEECH_DB / 10

@@ -121,8 +121,9 @@ class SWDNNModel:
     """The sliding-window DNN (kind ``"swdnn"``).
 
     The constructor stores its arguments; :meth:`fit` sets ``visual_dims`` and ``fps`` from the corpus.
-    Learned state: ``net_`` (:class:`swdnn.network.SWDNN`), ``normaliser_``, ``history_`` (per epoch),
-    ``best_epoch_``, ``best_val_mse_`` (z-scored units).
+    Learned state: ``net_`` (:class:`swdnn.network.SWDNN`; :class:`TwoVoices` for an any-voice model with its
+    training talker's network), ``normaliser_``, ``history_`` (per epoch), ``best_epoch_``, ``best_val_mse_``
+    (z-scored units), ``own_voice_`` (the talker's network's best epoch, validation MSE and history).
     """
 
     kind = KIND
@@ -136,7 +137,7 @@ class SWDNNModel:
         self.phones = phones
         # with phones: train the training talker's network too, and the talker gate that picks it (TwoVoices)
         self.own_voice = own_voice and phones is not None
-        self.own_voice_ = None  # the training talker's network's best epoch, validation MSE and history, or why not
+        self.own_voice_ = None  # the training talker's network's training, or why it was not trained
         self.device = device
         self.fps = self.config.fps
         self.aam_hash = ""
@@ -176,13 +177,26 @@ class SWDNNModel:
     def _fit_own_voice(self, corpus: Corpus, train, val, *, device, checkpoint, progress) -> None:
         """The training talker's network on the log posteriors, its talker gate, and the two made one; with
         too little speech to tell its voice from others, the network for any voice alone."""
+        import sys
+
+        from tqdm import tqdm
+
         from synthesis.features.talker import TalkerError, TalkerModel
 
+        bar = tqdm(total=len(train) + len(val), desc="the training talker's voice", unit="utt", file=sys.stderr,
+                   disable=progress is None)
+
         def heard(split):
-            return [self.phones.talker_frames(mono(a), r) for a, r in (corpus.audio(u) for u in corpus.ids(split))]
+            out = []
+            for utt in corpus.ids(split):
+                audio, rate = corpus.audio(utt)
+                out.append(self.phones.talker_frames(mono(audio), rate))
+                bar.update(1)
+            return out
 
         try:
-            talker = TalkerModel.fit(heard("train"), heard("val"))
+            with bar:
+                talker = TalkerModel.fit(heard("train"), heard("val"))
         except TalkerError as exc:
             self.own_voice_ = {"skipped": f"{corpus.root}: {exc}; the model is the network for any voice alone"}
             return
