@@ -19,9 +19,10 @@ deviations, 1 from ``high`` (less ``HIGH_SPREADS``), and in proportion between. 
 at ``low`` as if heard for ``PRIOR`` frames: a new voice starts on the network for any voice, and the
 training talker's is taken for its own after about as many speech frames.
 
-Measured on the demo talker (a GMM of 32 over its 66 training sentences): its validation sentences score
--0.5 to 5.0, GRID s1's recordings -11 to -27; on GRID s1 (691 sentences), its own -6 to 0, the demo
-talker's -11 to -21.
+Measured, a sentence's mean score over its speech frames (docs/swdnn.md): the demo talker's model (66
+training sentences; 0 up to -4.7, 1 from -1.5) scores its own test sentences -0.3 to 4.3 and all 891 GRID s1
+recordings -17.5 to -10.6; GRID s1's (691 clips; -6.0 and -4.0) its own test clips -5.7 to 0.2 and the demo
+talker's sentences -20.7 to -11.0.
 """
 from __future__ import annotations
 
