@@ -212,16 +212,16 @@ def test_the_talker_gate_starts_on_any_voice_and_takes_the_talkers_network_for_i
     model = TalkerModel.fit(voice(0.0, 20), voice(0.0, 5))
     assert model.low < model.high
     frames, background, _ = voice(0.0, 1)[0]
-    loud, quiet = np.zeros(200, np.float32), np.full(200, -4.0, np.float32)
+    loud, quiet = np.ones(200, bool), np.zeros(200, bool)
     gate = model.gate()
-    assert (gate.frames(frames, background, quiet) == 0).all()  # silence tells nothing: still any voice
-    w = gate.frames(frames, background, loud)
+    assert (gate.frames(model.scores(frames, background), quiet) == 0).all()  # silence tells nothing: still any voice
+    w = gate.frames(model.scores(frames, background), loud)
     assert w[0] < 0.25 and (w[2 * PRIOR:] == 1).all()  # the training talker's after a fifth of a second of speech
     other, _, _ = voice(1.5, 1)[0]
-    assert (model.gate().frames(other, background, loud) == 0).all()
+    assert (model.gate().frames(model.scores(other, background), loud) == 0).all()
     # a voice that changes: after its memory of speech, the gate forgets the training talker
     changed = np.concatenate([other] * (MEMORY // 200 + 2))
-    w = gate.frames(changed, np.zeros(len(changed)), np.zeros(len(changed), np.float32))
+    w = gate.frames(model.scores(changed, np.zeros(len(changed))), np.ones(len(changed), bool))
     assert w[-1] == 0
 
 

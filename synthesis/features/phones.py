@@ -36,7 +36,7 @@ import numpy as np
 
 from synthesis.corpus import PHONE_SET, SILENCES
 from synthesis.features import acoustic
-from synthesis.features.talker import SPEECH_DB, TalkerGate, TalkerModel
+from synthesis.features.talker import TalkerGate, TalkerModel, is_speech
 
 RATE = acoustic.RATE  # Hz: the acoustic model's rate
 PHONES = tuple(sorted(PHONE_SET - set(SILENCES))) + ("sil",)
@@ -101,7 +101,7 @@ class PosteriorFrontEnd:
             p, best, streams = np.empty((0, len(PHONES))), np.empty(0), np.empty((0, 3 * acoustic.N_CEPS))
         columns = [_fit(p, len(loud)), loud[:, None]]
         if gate is not None:
-            w = gate.frames(streams, best, loud[:n_rows])
+            w = gate.frames(gate.model.scores(streams, best), is_speech(loud[:n_rows]))
             columns.append(np.concatenate([w, np.full(len(loud) - len(w), gate.weight(), np.float32)])[:, None])
         return np.concatenate(columns, axis=1).astype(np.float32)
 
@@ -119,7 +119,7 @@ class PosteriorFrontEnd:
         (the acoustic model's streams (n, 39), its best senone's log likelihood (n,), speech (n,) bool)."""
         x = to_16k(audio, rate)
         _, best, streams = self.scored(_cepstra(x))
-        return streams, best, Loudness().frames(x, 0, len(best)) > -SPEECH_DB / 10
+        return streams, best, is_speech(Loudness().frames(x, 0, len(best)))
 
     def training_frames(self, audio: np.ndarray, rate: int, n_frames: int, phones) -> np.ndarray:
         """:meth:`features` with the phones ``said`` parts those of the alignment ``phones`` (``Phone``s)."""

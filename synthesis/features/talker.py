@@ -27,6 +27,7 @@ talker's sentences -20.7 to -11.0.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -89,17 +90,27 @@ class TalkerModel:
         mean, spread = float(np.mean(scores)), max(float(np.std(scores)), MIN_SPREAD)
         return cls(model.weights, model.means, model.variances, mean - LOW_SPREADS * spread, mean - HIGH_SPREADS * spread)
 
+    @cached_property
+    def _gaussians(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(means (K, 39), 1 / variances (K, 39), each Gaussian's log weight and normalisation (K,)), made once."""
+        v = np.asarray(self.variances)
+        return np.asarray(self.means), 1 / v, np.log(np.asarray(self.weights)) - 0.5 * np.log(2 * np.pi * v).sum(1)
+
     def scores(self, streams: np.ndarray, background: np.ndarray) -> np.ndarray:
         """(n,) log likelihood ratios of frames ``streams`` (n, 39) against the ``background`` (n,)."""
-        m, v = np.asarray(self.means), np.asarray(self.variances)
+        m, precision, log_norm = self._gaussians
         x = np.asarray(streams, np.float64)
-        log_norm = np.log(np.asarray(self.weights)) - 0.5 * np.log(2 * np.pi * v).sum(1)
-        ll = log_norm - 0.5 * (((x[:, None, :] - m[None]) ** 2) / v[None]).sum(2)
+        ll = log_norm - 0.5 * (((x[:, None, :] - m[None]) ** 2) * precision[None]).sum(2)
         top = ll.max(1)
         return top + np.log(np.exp(ll - top[:, None]).sum(1)) - background
 
     def gate(self) -> "TalkerGate":
         return TalkerGate(self)
+
+
+def is_speech(loudness: np.ndarray) -> np.ndarray:
+    """Which frames of the front end's loudness column (dB below the running peak / 10) are speech."""
+    return np.asarray(loudness) > -SPEECH_DB / 10
 
 
 class TalkerGate:
@@ -112,12 +123,12 @@ class TalkerGate:
     def weight(self) -> float:
         return float(np.clip((self.score - self.model.low) / (self.model.high - self.model.low), 0, 1))
 
-    def frames(self, streams: np.ndarray, background: np.ndarray, loudness: np.ndarray) -> np.ndarray:
-        """(n,) the weights after each of the frames, whose loudness column (dB below the peak / 10) is given."""
-        out = np.empty(len(streams), np.float32)
-        llr = self.model.scores(streams, background) if len(streams) else np.empty(0)
-        for t, (s, loud) in enumerate(zip(llr, loudness)):
-            if loud > -SPEECH_DB / 10:
+    def frames(self, scores: np.ndarray, speech: np.ndarray) -> np.ndarray:
+        """(n,) the weights after each of the frames whose :meth:`TalkerModel.scores` and :func:`is_speech`
+        are given."""
+        out = np.empty(len(scores), np.float32)
+        for t, (s, spoken) in enumerate(zip(scores, speech)):
+            if spoken:
                 self.count = min(self.count + 1, MEMORY)
                 self.score += (s - self.score) / self.count
             out[t] = self.weight()

@@ -112,9 +112,10 @@ def experiment_voices(corpus: Corpus, models: dict, voices: list[Corpus], out: P
 def _gate(frontend, audio: np.ndarray, rate: int) -> tuple[float, float, float]:
     """(the sentence's mean talker score over its speech frames, the share of them at weight 1, at weight 0)."""
     streams, background, speech = frontend.talker_frames(mono(audio), rate)
-    w = frontend.features(mono(audio), rate, len(streams))[:, -1][speech]
-    score = frontend.talker.scores(streams, background)[speech]
-    return (float(score.mean()), float((w == 1).mean()), float((w == 0).mean())) if speech.any() else (np.nan,) * 3
+    scores = frontend.talker.scores(streams, background)
+    w = frontend.talker.gate().frames(scores, speech)[speech]  # the weights the front end's last column carries
+    return (float(scores[speech].mean()), float((w == 1).mean()), float((w == 0).mean())) if speech.any() \
+        else (np.nan,) * 3
 
 
 def _plot(rows: list[dict], path: Path, *, title: str) -> None:
