@@ -237,6 +237,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a corpus whose sound drives the models and whose lips they are held to (repeat; CORPUS's "
                         "own voice, its test split, is always included)")
     p.add_argument("--out", default=None, metavar="DIR", help="results folder (default: CORPUS/experiments/voices)")
+    p = _cmd(esub, "agreement", "synthesis.objective.agreement:cmd_agreement",
+             "how faithfully the demo talker's own articulation follows another talker's lips: it says each "
+             "voice sentence with that sentence's aligned phones and timing (agreement.csv)")
+    p.add_argument("--voice", action="append", metavar="VOICE_CORPUS",
+                   help="a corpus whose aligned phones the demo talker says and whose lips it is held to (repeat)")
+    p.add_argument("--workers", type=int, default=2, help="sentences synthesised at once (about 10 CPU s each)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="results folder (default: the first VOICE_CORPUS/experiments/agreement); a rerun resumes")
     p = _cmd(esub, "faces", "synthesis.objective.faces:cmd_faces",
              "outside the mouth: cheek colour against GT, its flicker and lip sharpness of every condition's clips")
     p.add_argument("corpus", metavar="CORPUS")

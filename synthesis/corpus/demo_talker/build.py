@@ -162,26 +162,41 @@ def words_of_phones(phones: list[Phone], segs: list[phonetics.Segment], text: st
     return out
 
 
+def render(segs: list[phonetics.Segment], f0, workdir: Path) -> tuple[np.ndarray, list[Phone], dict, np.ndarray,
+                                                                  np.ndarray, np.ndarray]:
+    """The demo talker saying ``segs`` with the F0 tier ``f0``: its audio at AUDIO_RATE (as VocalTractLab
+    gives it), its phones (covering the audio), and at FPS the tract and F0 trajectories, the rest posture's
+    weight, the rendered frames and their landmarks (frames, points, 2)."""
+    audio, glottis, tract = synthesise(segs, f0, workdir)
+    duration = len(audio) / AUDIO_RATE
+    phones = phones_of(segs)
+    phones[-1] = Phone(phones[-1].start, duration, "sil")  # the labels cover the audio exactly
+    n_frames = frame_count(duration, FPS)
+    t_frame = np.arange(n_frames) / FPS  # frame k shows time k / fps (the models' convention)
+    t_state = np.arange(len(tract)) * VTL_STEP / AUDIO_RATE
+    traj = {n: np.interp(t_frame, t_state, tract[:, i]).astype(np.float32) for i, n in enumerate(tract_names())}
+    traj["F0"] = np.interp(t_frame, t_state, glottis[:, 0]).astype(np.float32)  # Hz
+    rest = face.rest_weight(phones, t_frame)
+    frames, landmarks = face.render_frames(face.face_params(traj, rest))
+    return audio, phones, traj, rest, frames, landmarks
+
+
+def say_timed(phones: list[Phone], words: list[Phone], workdir: Path, *, seed: int = 0) -> np.ndarray:
+    """The demo talker's landmarks (frames at FPS, points, 2) saying an alignment's words with its phones and
+    their timing (:func:`phonetics.timed_segments`): the demo talker's own articulation of another talker's
+    sentence, frame k at k / FPS s of that sentence."""
+    segs = phonetics.timed_segments(phones, words)
+    return render(segs, phonetics.f0_targets(segs, np.random.default_rng(seed)), workdir)[-1]
+
+
 def make_utterance(sentence: Sentence, seed: int, dest: Path, workdir: Path) -> float:
     """Synthesise one utterance into the folder ``dest`` (created). Returns its audio duration, s."""
     rng = np.random.default_rng([seed, int(sentence.utt[3:])])
     segs = phonetics.segments_for(sentence.text, rng)
     f0 = phonetics.f0_targets(segs, rng)
-    audio, glottis, tract = synthesise(segs, f0, workdir)
+    audio, phones, traj, rest, frames, landmarks = render(segs, f0, workdir)
     peak = float(np.abs(audio).max())
     audio = audio * (PEAK / peak if peak > 0 else 1.0) + rng.normal(0.0, NOISE_FLOOR, len(audio))
-    duration = len(audio) / AUDIO_RATE
-    phones = phones_of(segs)
-    phones[-1] = Phone(phones[-1].start, duration, "sil")  # the labels cover the audio exactly
-
-    n_frames = frame_count(duration, FPS)
-    t_frame = np.arange(n_frames) / FPS  # frame k shows time k / fps (the models' convention)
-    t_state = np.arange(len(tract)) * VTL_STEP / AUDIO_RATE
-    names = tract_names()
-    traj = {n: np.interp(t_frame, t_state, tract[:, i]).astype(np.float32) for i, n in enumerate(names)}
-    traj["F0"] = np.interp(t_frame, t_state, glottis[:, 0]).astype(np.float32)  # Hz
-    rest = face.rest_weight(phones, t_frame)
-    frames, landmarks = face.render_frames(face.face_params(traj, rest))
 
     dest.mkdir(parents=True)
     write_wav(dest / "audio.wav", audio, AUDIO_RATE)
@@ -191,7 +206,7 @@ def make_utterance(sentence: Sentence, seed: int, dest: Path, workdir: Path) -> 
     write_lab(dest / "phones.lab", phones)
     write_lab(dest / "words.lab", words_of_phones(phones, segs, sentence.text))
     (dest / "text.txt").write_text(sentence.text + "\n")
-    return duration
+    return len(audio) / AUDIO_RATE
 
 
 # --------------------------------------------------------------------------------------- the build

@@ -34,6 +34,7 @@ ARPABET_TO_VTL: dict[str, tuple[str, ...]] = {
     "r": ("2",),  # JD3's r is uvular: a short rounded mid vowel instead, lips slightly rounded
 }
 UNSTRESSED_AH = ("@",)  # ah0 is the schwa
+VOWELS = frozenset("aa ae ah ao aw ay eh er ey ih iy ow oy uh uw".split())
 FIRST_TARGET_SHARE = 0.55
 
 #: Intrinsic durations in seconds (after Klatt 1979, slightly slowed for clear read speech).
@@ -155,6 +156,44 @@ def segments_for(text: str, rng: np.random.Generator) -> list[Segment]:
     segs[0] = Segment("sil", round(segs[0].duration, 4))
     segs[-1] = Segment("sil", round(segs[-1].duration, 4))
     return segs
+
+
+def timed_segments(phones, words) -> list[Segment]:
+    """The demo talker's segments for another talker's alignment: its phones (``Phone``s with ARPAbet labels,
+    ``sil`` and ``sp`` pauses) with their own durations, in its words (``Phone``s labelled with words). A
+    vowel's stress is the dictionary's where the word's aligned phones are its first pronunciation, else
+    primary. The segments end in silence (0.05 s added after the alignment's end where it does not).
+    :class:`PhoneticsError` names a phone the talker cannot say."""
+    spoken = [w for w in words if w.label not in ("sil", "sp")]
+    segs: list[tuple[str, float, int | None]] = []  # (label, duration, word)
+    for p in phones:
+        d, quiet = round(p.end - p.start, 4), p.label in ("sil", "sp")
+        if quiet and segs and segs[-1][0] == "sil":
+            segs[-1] = ("sil", round(segs[-1][1] + d, 4), None)
+        elif quiet:
+            segs.append(("sil", d, None))
+        elif p.label not in ARPABET_TO_VTL:
+            raise PhoneticsError(f"phone {p.label!r} at {p.start:.2f} s is not one the demo talker can say")
+        else:
+            mid = (p.start + p.end) / 2
+            segs.append((p.label, d, next((i for i, w in enumerate(spoken) if w.start <= mid < w.end), None)))
+    stress: list[int | None] = [1 if label in VOWELS else None for label, _, _ in segs]
+    for w, word in enumerate(spoken):
+        mine = [i for i, (_, _, x) in enumerate(segs) if x == w]
+        pron = (_cmudict().get(word.label.lower()) or [[]])[0]
+        if [x.rstrip("012").lower() for x in pron] == [segs[i][0] for i in mine]:
+            for i, x in zip(mine, pron):
+                stress[i] = int(x[-1]) if x[-1].isdigit() else None
+    if not any(st is not None for st in stress):
+        raise PhoneticsError("the alignment has no vowel for the demo talker to say")
+    out = [Segment(label, d) if label == "sil" else Segment(label, d, st, w, vtl_symbols(label, st))
+           for (label, d, w), st in zip(segs, stress)]
+    out += [] if out[-1].label == "sil" else [Segment("sil", 0.05)]  # after the alignment: no time moves
+    out = [Segment("sp", s.duration) if s.label == "sil" and 0 < i < len(out) - 1 else s for i, s in enumerate(out)]
+    total = sum(s.duration for s in out)
+    if total < MIN_UTTERANCE_S:
+        out[-1] = Segment("sil", round(out[-1].duration + MIN_UTTERANCE_S - total, 4))
+    return out
 
 
 def segment_file_lines(segs: list[Segment]) -> list[str]:
