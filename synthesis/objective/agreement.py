@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from synthesis.corpus import Corpus, lip_opening, read_lab, speech_span
+from synthesis.corpus import Corpus, lip_opening, read_lab
 from synthesis.objective.experiments import ExperimentError
-from synthesis.objective.voices import log_envelope, pearson
+from synthesis.objective.voices import log_envelope, own_lips, pearson
 
 SENTENCE_COLUMNS = ["voice", "utt", "lip_r", "envelope_r", "error"]
 COLUMNS = ["voice", "sentences", "skipped", "lip_r", "lip_r_se", "envelope_r"]
@@ -47,10 +47,7 @@ def sentence_agreement(voice: Corpus, utt: str, workdir: Path) -> tuple[float, f
     words = voice.path(utt, "words.lab")
     landmarks = build.say_timed(voice.phones(utt), read_lab(words) if words.is_file() else [], workdir)
     said = lip_opening(landmarks, list(face.LANDMARK_NAMES))
-    truth = lip_opening(voice.landmarks(utt), list(voice.meta["landmark_names"]))
-    times = np.arange(len(truth)) / float(voice.fps)
-    start, end = speech_span(voice.phones(utt))
-    speech = (times >= start) & (times < end)
+    truth, times, speech = own_lips(voice, utt)
     at = np.interp(times, np.arange(len(said)) / build.FPS, said)
     audio, rate = voice.audio(utt)
     return pearson(at[speech], truth[speech]), pearson(log_envelope(audio, rate, times)[speech], truth[speech])

@@ -49,6 +49,14 @@ def log_envelope(audio: np.ndarray, rate: int, times: np.ndarray) -> np.ndarray:
     return energy_db(mono(np.asarray(audio)).astype(np.float64), centres, int(round(ENVELOPE_MS / 2000 * rate)))
 
 
+def own_lips(voice: Corpus, utt: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(the voice talker's lip opening at its frames, the frames' times in s, which frames are speech)."""
+    truth = lip_opening(voice.landmarks(utt), list(voice.meta["landmark_names"]))
+    times = np.arange(len(truth)) / float(voice.fps)
+    start, end = speech_span(voice.phones(utt))
+    return truth, times, (times >= start) & (times < end)
+
+
 def voice_sentences(corpus: Corpus, voice: Corpus) -> list[str]:
     """The voice corpus's sentences to drive the models with: the test split of CORPUS's own voice, else all."""
     return voice.ids("test") if voice.root.resolve() == corpus.root.resolve() else voice.ids()
@@ -69,11 +77,7 @@ def experiment_voices(corpus: Corpus, models: dict, voices: list[Corpus], out: P
     gates: dict[tuple[str, str], list[tuple[float, float, float]]] = {}
     bar = tqdm(total=len(work), unit="sentence", desc="voices", disable=not progress, file=sys.stderr)
     for voice, utt in work:
-        vnames = list(voice.meta["landmark_names"])
-        truth = lip_opening(voice.landmarks(utt), vnames)
-        times = np.arange(len(truth)) / float(voice.fps)
-        start, end = speech_span(voice.phones(utt))
-        speech = (times >= start) & (times < end)
+        truth, times, speech = own_lips(voice, utt)
         audio, rate = voice.audio(utt)
         scores.setdefault(("envelope", voice.name), []).append(
             pearson(log_envelope(audio, rate, times)[speech], truth[speech]))
