@@ -32,13 +32,6 @@ from synthesis.objective.voices import log_envelope, own_lips, pearson
 
 SENTENCE_COLUMNS = ["voice", "utt", "lip_r", "envelope_r", "error"]
 COLUMNS = ["voice", "sentences", "skipped", "lip_r", "lip_r_se", "envelope_r"]
-_WORKDIR: Path | None = None
-
-
-def _init_worker() -> None:
-    global _WORKDIR
-    _WORKDIR = Path(tempfile.mkdtemp(prefix="vtl-agreement-"))
-
 
 def sentence_agreement(voice: Corpus, utt: str, workdir: Path) -> tuple[float, float]:
     """(the demo talker's lip-opening r against the voice's own talker, the envelope's) for one sentence."""
@@ -57,7 +50,8 @@ def _one(job: tuple[str, str]) -> dict:
     root, utt = job
     voice = Corpus(root)
     try:
-        lip_r, envelope_r = sentence_agreement(voice, utt, _WORKDIR)
+        with tempfile.TemporaryDirectory(prefix="vtl-agreement-") as workdir:  # the synthesiser's files
+            lip_r, envelope_r = sentence_agreement(voice, utt, Path(workdir))
     except Exception as e:  # one sentence's fault (an unsayable alignment, a broken file) skips that sentence
         return {"voice": voice.name, "utt": utt, "lip_r": np.nan, "envelope_r": np.nan,
                 "error": f"{type(e).__name__}: {e}"}
@@ -88,7 +82,7 @@ def experiment_agreement(voices: list[Corpus], out: Path, *, workers: int = 2, p
         if new:
             writer.writeheader()
         try:
-            with worker_results(_one, todo, workers=workers, initializer=_init_worker) as results:
+            with worker_results(_one, todo, workers=workers) as results:
                 for row in results:
                     writer.writerow(row)
                     f.flush()  # each finished sentence is kept, whatever stops the run

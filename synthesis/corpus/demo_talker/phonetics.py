@@ -100,6 +100,11 @@ def pronounce(word: str) -> list[str]:
     return list(prons[0])
 
 
+def split_stress(phone: str) -> tuple[str, int | None]:
+    """A dictionary phone (``AH0``) as (its lowercase label, its lexical stress: 0, 1, 2, or None)."""
+    return phone.rstrip("012").lower(), int(phone[-1]) if phone[-1].isdigit() else None
+
+
 def check_sayable(text: str) -> None:
     """Raise :class:`PhoneticsError` naming the first word the talker cannot pronounce."""
     words = words_of(text)
@@ -138,8 +143,7 @@ def segments_for(text: str, rng: np.random.Generator) -> list[Segment]:
         phrase_final = pause_after[i] or i == len(prons) - 1
         last_vowel = max((j for j, p in enumerate(pron) if p[-1].isdigit()), default=0)
         for j, p in enumerate(pron):
-            label = p.rstrip("012").lower()
-            stress = int(p[-1]) if p[-1].isdigit() else None
+            label, stress = split_stress(p)
             d = INTRINSIC_S[label]
             if stress is not None:
                 d *= STRESS_FACTOR[stress]
@@ -180,10 +184,10 @@ def timed_segments(phones, words) -> list[Segment]:
     stress: list[int | None] = [1 if label in VOWELS else None for label, _, _ in segs]
     for w, word in enumerate(spoken):
         mine = [i for i, (_, _, x) in enumerate(segs) if x == w]
-        pron = (_cmudict().get(word.label.lower()) or [[]])[0]
-        if [x.rstrip("012").lower() for x in pron] == [segs[i][0] for i in mine]:
-            for i, x in zip(mine, pron):
-                stress[i] = int(x[-1]) if x[-1].isdigit() else None
+        pron = [split_stress(x) for x in (_cmudict().get(word.label.lower()) or [[]])[0]]
+        if [label for label, _ in pron] == [segs[i][0] for i in mine]:
+            for i, (_, st) in zip(mine, pron):
+                stress[i] = st
     if not any(st is not None for st in stress):
         raise PhoneticsError("the alignment has no vowel for the demo talker to say")
     out = [Segment(label, d) if label == "sil" else Segment(label, d, st, w, vtl_symbols(label, st))
